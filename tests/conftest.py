@@ -1,0 +1,44 @@
+"""Shared fixtures: compiled functions are built once per session (MJX compiles slowly on CPU).
+
+JAX's persistent compilation cache (``$HZD_MJX_JAX_CACHE``, default ``~/.cache/hzd_mjx/jax``)
+makes reruns on the same machine cheaper; a fresh CI machine just compiles.
+"""
+
+import os
+
+os.environ.setdefault("JAX_PLATFORMS", "cpu")
+
+import jax  # noqa: E402
+import pytest  # noqa: E402
+
+jax.config.update(
+    "jax_compilation_cache_dir",
+    os.environ.get("HZD_MJX_JAX_CACHE", os.path.expanduser("~/.cache/hzd_mjx/jax")),
+)
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+
+@pytest.fixture(scope="session")
+def mj_model():
+    from hzd_mjx.cassie.model import load_mj_model
+
+    return load_mj_model("mjx")
+
+
+@pytest.fixture(scope="session")
+def env():
+    from hzd_mjx.cassie.env import make_env
+
+    return make_env({"command.resample_times_s": (0.05,)})
+
+
+@pytest.fixture(scope="session")
+def jit_env(env):
+    """(reset, step) jitted once for the session."""
+    return jax.jit(env.reset), jax.jit(env.step)
+
+
+@pytest.fixture(scope="session")
+def batched_env(env):
+    """vmapped (reset, step) over a batch, jitted once."""
+    return jax.jit(jax.vmap(env.reset)), jax.jit(jax.vmap(env.step))
