@@ -1,0 +1,382 @@
+"""Evolution Strategies on a flat float32 parameter vector (ask/tell interface).
+
+The interface follows the evosax style so that other strategies can be dropped in:
+
+    strategy = OpenES(ESConfig(population_size=64, sigma=0.1, learning_rate=0.05))
+    state = strategy.init(key, theta0)                 # theta0: [D] float32
+    population, noise = strategy.ask(k_ask, state)     # [P, D], [P/2, D]
+    fitness = evaluate(population)                     # [P], returns to MAXIMISE
+    state, metrics = strategy.tell(state, noise, fitness)
+
+Population layout (antithetic sampling, ``H = P // 2`` pairs)::
+
+    population[j]     = mean + sigma * noise[j]      for j in [0, H)   ("positive" half)
+    population[H + j] = mean - sigma * noise[j]      for j in [0, H)   ("negative" half)
+
+so member ``j`` and member ``H + j`` form the antithetic pair ``j``. The noise of pair ``j`` is
+``normal(fold_in(key, j), [D])`` (see :func:`noise_for_pairs`): it depends only on the ask key and
+the *global* pair index, so a sharded implementation can generate any subset of pairs on any device
+and obtain bit-identical noise regardless of the device count.
+
+``ask`` and ``tell`` are pure and jittable (the strategy object carries only static settings and can
+be closed over or passed as a static argument). The ``tell`` step is also exposed as separate pure
+helpers (:func:`shape_fitness`, :func:`pair_weights`, :func:`gradient_from_noise`,
+:meth:`OpenES.apply_gradient`) so that the gradient sum over pairs can later be split across
+devices and combined with a ``psum``.
+
+Reference: Salimans, Ho, Chen, Sidor, Sutskever (2017), "Evolution Strategies as a Scalable
+Alternative to Reinforcement Learning".
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Protocol, runtime_checkable
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+Array = jax.Array
+Metrics = dict[str, Array]
+
+_OPTIMIZERS = ("adam", "sgd")
+
+
+# --------------------------------------------------------------------------------------
+# Static configuration and state
+# --------------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class ESConfig:
+    """Static (hashable, non-pytree) OpenAI-ES settings.
+
+    Attributes:
+      population_size: number of members P per generation; must be even (antithetic pairs).
+      sigma: standard deviation of the parameter perturbation (parameter units).
+      learning_rate: optimizer step size (parameter units per generation for SGD; Adam's
+        per-coordinate step scale).
+      weight_decay: L2 coefficient ``wd`` added to the (minimisation) gradient estimate,
+        ``g += wd * mean`` (Salimans et al. style; applied before the optimizer, not decoupled).
+      optimizer: ``'adam'`` (default) or ``'sgd'``.
+      centered_rank: if True (default), fitness is replaced by centred ranks in [-0.5, 0.5];
+        otherwise it is standardised to zero mean / unit std over the population.
+      adam_b1, adam_b2, adam_eps: Adam hyper-parameters (ignored for SGD).
+      momentum: optional SGD momentum (``None``/0 = plain SGD; ignored for Adam).
+    """
+
+    population_size: int = 64
+    sigma: float = 0.02
+    learning_rate: float = 0.01
+    weight_decay: float = 0.0
+    optimizer: str = "adam"
+    centered_rank: bool = True
+    adam_b1: float = 0.9
+    adam_b2: float = 0.999
+    adam_eps: float = 1e-8
+    momentum: float | None = None
+
+    def __post_init__(self) -> None:
+        p = self.population_size
+        if not isinstance(p, int) or isinstance(p, bool) or p < 2 or p % 2 != 0:
+            raise ValueError(
+                f"population_size must be an even integer >= 2 (antithetic pairs), got {p!r}"
+            )
+        if not self.sigma > 0.0:
+            raise ValueError(f"sigma must be > 0, got {self.sigma!r}")
+        if not self.learning_rate > 0.0:
+            raise ValueError(f"learning_rate must be > 0, got {self.learning_rate!r}")
+        if self.weight_decay < 0.0:
+            raise ValueError(f"weight_decay must be >= 0, got {self.weight_decay!r}")
+        if self.optimizer not in _OPTIMIZERS:
+            raise ValueError(f"optimizer must be one of {_OPTIMIZERS}, got {self.optimizer!r}")
+
+    @property
+    def num_pairs(self) -> int:
+        """Number of antithetic pairs H = P // 2."""
+        return self.population_size // 2
+
+
+@struct.dataclass
+class ESState:
+    """Dynamic ES state (a pytree).
+
+    Attributes:
+      mean: [D] float32, current search-distribution mean (the policy parameters).
+      opt_state: optax optimizer state for ``mean``.
+      generation: int32 scalar, number of completed ``tell`` calls.
+      best_fitness: float32 scalar, best finite member fitness seen so far (-inf initially).
+    """
+
+    mean: Array
+    opt_state: optax.OptState
+    generation: Array
+    best_fitness: Array
+
+
+@runtime_checkable
+class Strategy(Protocol):
+    """Minimal ask/tell interface shared by all strategies (all methods pure and jittable)."""
+
+    def init(self, key: Array, initial_params_flat: Array) -> Any:
+        """Builds the initial state from a [D] parameter vector."""
+        ...
+
+    def ask(self, key: Array, state: Any) -> tuple[Array, Any]:
+        """Returns (population [P, D], auxiliary sample info needed by ``tell``)."""
+        ...
+
+    def tell(self, state: Any, aux: Any, fitness: Array) -> tuple[Any, Metrics]:
+        """Consumes fitness [P] (to maximise) and returns (new_state, metrics)."""
+        ...
+
+
+# --------------------------------------------------------------------------------------
+# Pure helpers (public, for sharded implementations)
+# --------------------------------------------------------------------------------------
+
+
+def noise_for_pairs(key: Array, pair_indices: Array, dim: int) -> Array:
+    """Standard-normal noise for the given *global* antithetic pair indices.
+
+    Pair ``j``'s noise is ``jax.random.normal(jax.random.fold_in(key, j), (dim,))``, so it depends
+    only on ``(key, j)``: computing all pairs at once or any subset gives identical rows.
+
+    Args:
+      key: PRNG key of the generation (the ``ask`` key).
+      pair_indices: [K] integer global pair indices in ``[0, P/2)``.
+      dim: parameter dimension D.
+
+    Returns:
+      [K, D] float32 noise.
+    """
+    pair_indices = jnp.asarray(pair_indices, dtype=jnp.uint32)
+
+    def one(j: Array) -> Array:
+        return jax.random.normal(jax.random.fold_in(key, j), (dim,), dtype=jnp.float32)
+
+    return jax.vmap(one)(pair_indices)
+
+
+def centered_ranks(fitness: Array) -> Array:
+    """Maps fitness [P] to centred ranks in [-0.5, 0.5] (lowest -> -0.5, highest -> +0.5).
+
+    Ties are broken by index (stable sort). Requires P >= 2.
+
+    Args:
+      fitness: [P] float.
+
+    Returns:
+      [P] float32.
+    """
+    n = fitness.shape[0]
+    ranks = jnp.argsort(jnp.argsort(fitness, stable=True), stable=True)
+    return ranks.astype(jnp.float32) / jnp.float32(n - 1) - 0.5
+
+
+def shape_fitness(fitness: Array, centered_rank: bool = True) -> tuple[Array, Array]:
+    """Sanitises and shapes raw fitness (to maximise).
+
+    Non-finite entries (NaN, +-inf) are treated as the worst possible outcome: with centred ranks
+    they are replaced by -inf before ranking (so they take the lowest ranks); without, they are
+    replaced by the minimum finite fitness before standardisation. If no entry is finite, all
+    shaped values are 0 (no update signal).
+
+    Args:
+      fitness: [P] float fitness, larger is better.
+      centered_rank: centred ranks (True) or z-score standardisation (False).
+
+    Returns:
+      (shaped [P] float32, finite_mask [P] bool).
+    """
+    fitness = jnp.asarray(fitness, dtype=jnp.float32)
+    finite = jnp.isfinite(fitness)
+    any_finite = jnp.any(finite)
+    if centered_rank:
+        shaped = centered_ranks(jnp.where(finite, fitness, -jnp.inf))
+    else:
+        fmin = jnp.min(jnp.where(finite, fitness, jnp.inf))
+        f = jnp.where(finite, fitness, fmin)
+        shaped = (f - jnp.mean(f)) / (jnp.std(f) + 1e-8)
+    return jnp.where(any_finite, shaped, 0.0), finite
+
+
+def pair_weights(shaped: Array) -> Array:
+    """Per-pair weights ``w_j = shaped[j] - shaped[H + j]`` for the antithetic layout.
+
+    Args:
+      shaped: [P] shaped fitness in the ask layout (positive half first).
+
+    Returns:
+      [P/2] float32.
+    """
+    h = shaped.shape[0] // 2
+    return shaped[:h] - shaped[h:]
+
+
+def gradient_from_noise(noise: Array, weights: Array, sigma: float, population_size: int) -> Array:
+    """Minimisation-gradient estimate contributed by a set of pairs.
+
+    ``g = -(1 / (P * sigma)) * sum_j w_j * noise_j``, which equals
+    ``-(1 / (P * sigma)) * sum_i shaped_i * eps_i`` over all members (``eps`` = ``-noise`` for the
+    negative half). The sum is linear in the pairs, so per-device partial results can be added.
+
+    Args:
+      noise: [K, D] noise of K pairs.
+      weights: [K] pair weights from :func:`pair_weights`.
+      sigma: perturbation std.
+      population_size: the full population size P (not K).
+
+    Returns:
+      [D] float32 gradient of the *negated* objective (ready for an optax minimiser).
+    """
+    scale = -1.0 / (population_size * sigma)
+    return scale * (weights.astype(jnp.float32) @ noise.astype(jnp.float32))
+
+
+def _fitness_stats(fitness: Array, finite: Array) -> Metrics:
+    fitness = jnp.asarray(fitness, dtype=jnp.float32)
+    count = jnp.sum(finite)
+    total = jnp.sum(jnp.where(finite, fitness, 0.0))
+    return {
+        "fitness_mean": jnp.where(count > 0, total / jnp.maximum(count, 1), jnp.nan),
+        "fitness_max": jnp.max(jnp.where(finite, fitness, -jnp.inf)),
+        "fitness_min": jnp.min(jnp.where(finite, fitness, jnp.inf)),
+        "num_nonfinite": (fitness.shape[0] - count).astype(jnp.int32),
+    }
+
+
+# --------------------------------------------------------------------------------------
+# OpenAI-ES
+# --------------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class OpenES:
+    """OpenAI-ES with antithetic sampling, fitness shaping and an optax optimizer.
+
+    The object is immutable and hashable (safe as a ``jax.jit`` static argument or closure).
+    """
+
+    config: ESConfig = dataclasses.field(default_factory=ESConfig)
+
+    @property
+    def optimizer(self) -> optax.GradientTransformation:
+        """The optax transformation applied to the gradient estimate."""
+        c = self.config
+        if c.optimizer == "adam":
+            return optax.adam(c.learning_rate, b1=c.adam_b1, b2=c.adam_b2, eps=c.adam_eps)
+        return optax.sgd(c.learning_rate, momentum=c.momentum or None)
+
+    def init(self, key: Array, initial_params_flat: Array) -> ESState:
+        """Initial state.
+
+        Args:
+          key: PRNG key (unused by OpenES; kept for interface uniformity).
+          initial_params_flat: [D] initial parameters (cast to float32).
+
+        Returns:
+          ESState with ``generation = 0`` and ``best_fitness = -inf``.
+        """
+        del key
+        mean = jnp.asarray(initial_params_flat, dtype=jnp.float32)
+        if mean.ndim != 1:
+            raise ValueError(f"initial_params_flat must be 1-D [D], got shape {mean.shape}")
+        return ESState(
+            mean=mean,
+            opt_state=self.optimizer.init(mean),
+            generation=jnp.zeros((), jnp.int32),
+            best_fitness=jnp.full((), -jnp.inf, jnp.float32),
+        )
+
+    def ask(self, key: Array, state: ESState) -> tuple[Array, Array]:
+        """Samples an antithetic population.
+
+        Args:
+          key: PRNG key of this generation.
+          state: current ESState.
+
+        Returns:
+          (population [P, D] float32, noise [P/2, D] float32) with
+          ``population = concat([mean + sigma * noise, mean - sigma * noise])``.
+        """
+        c = self.config
+        dim = state.mean.shape[0]
+        noise = noise_for_pairs(key, jnp.arange(c.num_pairs), dim)
+        delta = c.sigma * noise
+        population = jnp.concatenate([state.mean + delta, state.mean - delta], axis=0)
+        return population, noise
+
+    def estimate_gradient(
+        self, state: ESState, noise: Array, fitness: Array
+    ) -> tuple[Array, Array]:
+        """Minimisation gradient (incl. weight decay) for one generation.
+
+        Args:
+          state: the ESState passed to ``ask``.
+          noise: [P/2, D] noise returned by ``ask``.
+          fitness: [P] returns to maximise (ask layout).
+
+        Returns:
+          (grad [D] float32, finite_mask [P] bool).
+        """
+        c = self.config
+        fitness = jnp.asarray(fitness, dtype=jnp.float32)
+        if fitness.shape != (c.population_size,):
+            raise ValueError(f"fitness must have shape ({c.population_size},), got {fitness.shape}")
+        if noise.shape != (c.num_pairs, state.mean.shape[0]):
+            raise ValueError(
+                f"noise must have shape ({c.num_pairs}, {state.mean.shape[0]}), got {noise.shape}"
+            )
+        shaped, finite = shape_fitness(fitness, c.centered_rank)
+        grad = gradient_from_noise(noise, pair_weights(shaped), c.sigma, c.population_size)
+        return grad + c.weight_decay * state.mean, finite
+
+    def apply_gradient(
+        self, state: ESState, grad: Array, fitness: Array, finite: Array
+    ) -> tuple[ESState, Metrics]:
+        """Optimizer step on ``state.mean`` with a precomputed (minimisation) gradient [D].
+
+        Args:
+          state: current ESState.
+          grad: [D] gradient (already including weight decay).
+          fitness: [P] raw fitness (for metrics / best tracking).
+          finite: [P] bool mask of finite fitness entries.
+
+        Returns:
+          (new_state, metrics).
+        """
+        updates, opt_state = self.optimizer.update(grad, state.opt_state, state.mean)
+        mean = optax.apply_updates(state.mean, updates)
+        stats = _fitness_stats(fitness, finite)
+        metrics = {
+            **stats,
+            "grad_norm": jnp.linalg.norm(grad),
+            "update_norm": jnp.linalg.norm(updates),
+            "mean_norm": jnp.linalg.norm(mean),
+        }
+        new_state = ESState(
+            mean=mean,
+            opt_state=opt_state,
+            generation=state.generation + 1,
+            best_fitness=jnp.maximum(state.best_fitness, stats["fitness_max"]),
+        )
+        return new_state, metrics
+
+    def tell(self, state: ESState, noise: Array, fitness: Array) -> tuple[ESState, Metrics]:
+        """Updates the mean from the population's fitness.
+
+        Args:
+          state: the ESState passed to ``ask``.
+          noise: [P/2, D] noise returned by ``ask``.
+          fitness: [P] returns to maximise, in the ask layout; NaN/inf rank last.
+
+        Returns:
+          (new_state, metrics) where metrics has scalar ``fitness_mean``, ``fitness_max``,
+          ``fitness_min`` (over finite members; NaN / -inf / +inf if none is finite),
+          ``num_nonfinite`` (int32), ``grad_norm``, ``update_norm`` and ``mean_norm``.
+        """
+        grad, finite = self.estimate_gradient(state, noise, fitness)
+        return self.apply_gradient(state, grad, fitness, finite)
