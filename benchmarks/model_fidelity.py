@@ -171,20 +171,26 @@ def main() -> None:
     }
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "model_fidelity.json").write_text(json.dumps(result, indent=2))
-    print(
-        "| dt (ms) | loop err hanging (mm) | loop err standing (mm) | energy drift 2 s | vs full RMS / max (rad) | C steps/s | sim s / wall s |"
-    )
-    print("|---|---|---|---|---|---|---|")
+    header = ["dt (ms)", "loop err hanging (mm)", "loop err standing (mm)", "energy drift 2 s"]
+    header += ["vs full RMS / max (rad)", "C steps/s", "sim s / wall s"]
+    print("| " + " | ".join(header) + " |")
+    print("|" + "---|" * len(header))
     for r in rows:
-        print(
-            f"| {r['timestep_s'] * 1e3:g} | {r['hanging_pd_hold']['loop_error_max_m'] * 1e3:.2f} | "
-            f"{r['standing_pd_hold_0p5s']['loop_error_max_m'] * 1e3:.2f} | {r['energy_drift_rel_2s']:.3g} | "
-            f"{r['full_model_agreement_rms_rad']:.4f} / {r['full_model_agreement_max_rad']:.4f} | "
-            f"{r['c_mujoco_steps_per_s']:.0f} | {r['sim_seconds_per_wall_second']:.1f} |"
-        )
-    f = result["full_model"]
+        cells = [
+            f"{r['timestep_s'] * 1e3:g}",
+            f"{r['hanging_pd_hold']['loop_error_max_m'] * 1e3:.2f}",
+            f"{r['standing_pd_hold_0p5s']['loop_error_max_m'] * 1e3:.2f}",
+            f"{r['energy_drift_rel_2s']:.3g}",
+            f"{r['full_model_agreement_rms_rad']:.4f} / {r['full_model_agreement_max_rad']:.4f}",
+            f"{r['c_mujoco_steps_per_s']:.0f}",
+            f"{r['sim_seconds_per_wall_second']:.1f}",
+        ]
+        print("| " + " | ".join(cells) + " |")
+    full = result["full_model"]
+    loop_mm = full["standing_pd_hold_0p5s"]["loop_error_max_m"] * 1e3
     print(
-        f"full model: {f['c_mujoco_steps_per_s']:.0f} steps/s, standing loop err {f['standing_pd_hold_0p5s']['loop_error_max_m'] * 1e3:.2f} mm"
+        f"full model: {full['c_mujoco_steps_per_s']:.0f} steps/s, "
+        f"standing loop err {loop_mm:.2f} mm"
     )
 
 

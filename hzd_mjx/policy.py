@@ -267,12 +267,15 @@ def default_output_scaling(
     kd_scale_range=(0.5, 2.0),
     kfp_range=((0.0, 0.6), (0.0, 0.6)),
     kt_range=((0.0, 1.5), (0.0, 1.5)),
+    clip_to_joint_range=True,
 ) -> OutputScaling:
     """Builds output bounds around a nominal gait.
 
-    Bézier-coefficient bounds are ``nominal_alpha ± alpha_halfwidth_rad`` clipped into
+    Bézier-coefficient bounds are ``nominal_alpha ± alpha_halfwidth_rad``, clipped into
     ``constants.LEFT_MOTOR_RANGE_RAD`` (stance rows 0-4 and swing rows 5-9 both use the left
-    ranges), so the range midpoint equals the nominal wherever no clipping happens.
+    ranges) when ``clip_to_joint_range``, so the range midpoint equals the nominal wherever no
+    clipping happens. Without clipping the midpoint is always the nominal; a coefficient may
+    then lie past a joint limit (the controller clips its joint targets, not its coefficients).
 
     Args:
       nominal_alpha: ``[10, M+1]`` nominal Bézier coefficients (rad), rows as in the module doc.
@@ -296,8 +299,9 @@ def default_output_scaling(
         raise ValueError("alpha_halfwidth_rad must be >= 0")
     joint_range = np.concatenate([constants.LEFT_MOTOR_RANGE_RAD] * 2, axis=0)  # [10, 2]
     lo_j, hi_j = joint_range[:, :1], joint_range[:, 1:]
-    a_lo = np.clip(nominal - hw, lo_j, hi_j)
-    a_hi = np.clip(nominal + hw, lo_j, hi_j)
+    a_lo, a_hi = nominal - hw, nominal + hw
+    if clip_to_joint_range:
+        a_lo, a_hi = np.clip(a_lo, lo_j, hi_j), np.clip(a_hi, lo_j, hi_j)
 
     kd = np.asarray(kd_scale_range, dtype=np.float64)
     if kd.shape != (2,) or kd[1] < kd[0]:

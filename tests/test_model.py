@@ -16,7 +16,9 @@ LOOP_ERROR_BOUND_M = 0.003
 
 
 def _loop_error(data):
-    eq = data.efc_pos[: data.nefc][data.efc_type[: data.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY]
+    eq = data.efc_pos[: data.nefc][
+        data.efc_type[: data.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+    ]
     return float(np.abs(eq).max())
 
 
@@ -114,7 +116,9 @@ def test_missing_model_file_names_the_path(tmp_path):
 
 def test_wrong_model_file_is_rejected(tmp_path):
     bad = tmp_path / "box.xml"
-    bad.write_text("<mujoco><worldbody><body><freejoint/><geom size='0.1'/></body></worldbody></mujoco>")
+    bad.write_text(
+        "<mujoco><worldbody><body><freejoint/><geom size='0.1'/></body></worldbody></mujoco>"
+    )
     with pytest.raises(ModelFileError, match="not the expected Cassie model"):
         load_mj_model(path=bad)
     with pytest.raises(ValueError, match="unknown model variant"):

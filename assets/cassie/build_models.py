@@ -147,7 +147,7 @@ def main() -> None:
         data = mujoco.MjData(full_model)
         data.qpos[:] = home
         mujoco.mj_kinematics(full_model, data)
-        for leg, i in zip(("left", "right"), foot_idx):
+        for leg, i in zip(("left", "right"), foot_idx, strict=True):
             dz = data.site(f"{leg}-toe").xpos[2] - data.site(f"{leg}-heel").xpos[2]
             length = np.linalg.norm(data.site(f"{leg}-toe").xpos - data.site(f"{leg}-heel").xpos)
             target[i] += np.arcsin(dz / length)

@@ -1,0 +1,344 @@
+"""Evolution Strategies training of the HZD policy, every member in one batched rollout.
+
+    make_policy, params, metrics = train(env, config, progress_fn=print_progress)
+
+One generation is one jitted function (:func:`make_generation_fn`): ES `ask` draws the
+population θ ± σε (flattened 5069-vectors), `vmap` over members runs `lax.scan` over
+control ticks of the environment with done-masking (a fallen member stops collecting
+reward), the returns go to ES `tell` (centred ranks, weight decay, optax update). Host
+work (logging, timing, checkpoints, evaluation scheduling) stays in :func:`train`'s loop.
+
+On CPU, XLA has been seen to hang on very wide vmapped MJX steps (batch 64, all threads
+parked in futex waits); `chunk_size` evaluates the population as a `lax.map` over chunks
+of that many members instead (0 = one vmap over the whole population, the GPU default).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import ml_collections
+import numpy as np
+from flax import struct
+
+from hzd_mjx import policy as pol
+from hzd_mjx.cassie.env import REWARD_TERMS
+from hzd_mjx.checkpoint import CheckpointError, CheckpointManager, config_fingerprint
+from hzd_mjx.es.strategy import ESConfig, ESState, OpenES
+
+
+def default_config() -> ml_collections.ConfigDict:
+    """ES settings (the `train` section of a run config)."""
+    cfg = ml_collections.ConfigDict()
+    cfg.seed = 0
+    cfg.num_generations = 10
+    cfg.population_size = 16
+    cfg.sigma = 0.02
+    cfg.learning_rate = 0.01
+    cfg.weight_decay = 0.005
+    cfg.optimizer = "adam"
+    cfg.episode_length_ticks = 100
+    cfg.episodes_per_member = 1
+    cfg.eval_every = 5
+    cfg.eval_episode_length_ticks = 250
+    cfg.eval_commands = ((0.0, 0.0), (0.5, 0.0), (1.0, 0.0), (-0.5, 0.0), (0.3, 0.3), (0.3, -0.3))
+    cfg.checkpoint_every = 5
+    cfg.keep_checkpoints = 3
+    cfg.chunk_size = 0  # 0: one vmap; >0: lax.map over chunks of this many members
+    cfg.lock()
+    return cfg
+
+
+@struct.dataclass
+class TrainState:
+    """Everything a resumed run needs (checkpointed whole)."""
+
+    es_state: ESState
+    key: jax.Array
+    generation: jax.Array
+
+
+@dataclasses.dataclass(frozen=True)
+class PolicySpec:
+    """Static pieces that turn a flat parameter vector into actions."""
+
+    network: pol.HZDPolicyNetwork
+    normalizer: pol.ObservationNormalizer
+    unravel: Callable
+    num_params: int
+
+    def apply(self, flat_params: jax.Array, obs: jax.Array) -> jax.Array:
+        """Sigmoid outputs in (0, 1), [..., 45], for observations [..., 12]."""
+        variables = self.unravel(flat_params)
+        return self.network.apply(variables, pol.normalize_observation(self.normalizer, obs))
+
+
+def make_policy_spec(env, key: jax.Array) -> tuple[PolicySpec, jax.Array]:
+    network = pol.HZDPolicyNetwork(num_outputs=env.action_size)
+    variables = pol.init_params(key, network)
+    flat, unravel = pol.flatten_params(variables)
+    spec = PolicySpec(network, pol.default_observation_normalizer(), unravel, int(flat.shape[0]))
+    return spec, flat
+
+
+def make_rollout_fn(env, spec: PolicySpec, episode_length: int) -> Callable:
+    """rollout(flat_params [D], key) -> dict of per-episode sums (return, length, terms)."""
+
+    def rollout(flat_params, key, command=None):
+        state = env.reset_with_model(env.mjx_model, key, command)
+
+        def tick(carry, _):
+            state, alive, ret, length, terms = carry
+            action = spec.apply(flat_params, state.obs)
+            if env.config.action_range == "symmetric":
+                action = 2.0 * action - 1.0
+            state = env.step(state, action)
+            reward = jnp.where(alive, state.reward, 0.0)
+            step_terms = jnp.stack([state.metrics[f"reward/{k}"] for k in REWARD_TERMS])
+            terms = terms + jnp.where(alive, step_terms, 0.0)
+            length = length + alive.astype(jnp.float32)
+            alive = alive & (state.done < 0.5)
+            return (state, alive, ret + reward, length, terms), state.metrics["velocity_error_mps"]
+
+        init = (
+            state,
+            jnp.ones((), bool),
+            jnp.zeros(()),
+            jnp.zeros(()),
+            jnp.zeros(len(REWARD_TERMS)),
+        )
+        (state, alive, ret, length, terms), vel_err = jax.lax.scan(tick, init, None, episode_length)
+        return {
+            "return": ret,
+            "length": length,
+            "terms": terms,
+            "fell": ~alive,
+            "num_steps": state.info["ctrl_state"].num_steps.astype(jnp.float32),
+            "velocity_error_mps": jnp.mean(vel_err),
+        }
+
+    return rollout
+
+
+def _batched(fn, chunk_size: int, num: int):
+    """vmap `fn` over a leading axis, optionally as lax.map over chunks (CPU)."""
+    vfn = jax.vmap(fn)
+    if not chunk_size or chunk_size >= num:
+        return vfn
+    if num % chunk_size:
+        raise ValueError(f"population {num} is not a multiple of chunk_size {chunk_size}")
+
+    def chunked(*args):
+        shaped = jax.tree.map(
+            lambda x: x.reshape((num // chunk_size, chunk_size) + x.shape[1:]), args
+        )
+        out = jax.lax.map(lambda a: vfn(*a), shaped)
+        return jax.tree.map(lambda x: x.reshape((num,) + x.shape[2:]), out)
+
+    return chunked
+
+
+def make_strategy(cfg: ml_collections.ConfigDict) -> OpenES:
+    return OpenES(
+        ESConfig(
+            population_size=int(cfg.population_size),
+            sigma=float(cfg.sigma),
+            learning_rate=float(cfg.learning_rate),
+            weight_decay=float(cfg.weight_decay),
+            optimizer=str(cfg.optimizer),
+        )
+    )
+
+
+def make_generation_fn(env, spec: PolicySpec, strategy: OpenES, cfg) -> Callable:
+    """generation(train_state) -> (train_state, metrics); jit it once."""
+    pop = int(cfg.population_size)
+    episodes = int(cfg.episodes_per_member)
+    rollout = make_rollout_fn(env, spec, int(cfg.episode_length_ticks))
+    batched = _batched(rollout, int(cfg.chunk_size), pop * episodes)
+
+    def generation(ts: TrainState):
+        key, k_ask, k_env = jax.random.split(ts.key, 3)
+        population, noise = strategy.ask(k_ask, ts.es_state)
+        members = jnp.repeat(population, episodes, axis=0)
+        # The same episode keys for every member of a generation: antithetic pairs and
+        # ranks then compare parameters, not luck (common random numbers).
+        ep_keys = jax.random.split(k_env, episodes)
+        keys = jnp.tile(ep_keys, (pop, 1))
+        out = batched(members, keys)
+        fitness = out["return"].reshape(pop, episodes).mean(axis=1)
+        es_state, es_metrics = strategy.tell(ts.es_state, noise, fitness)
+        metrics = {f"es/{k}": v for k, v in es_metrics.items()}
+        metrics["training/episode_length_ticks"] = jnp.mean(out["length"])
+        metrics["training/fall_rate"] = jnp.mean(out["fell"].astype(jnp.float32))
+        metrics["training/num_walking_steps"] = jnp.mean(out["num_steps"])
+        metrics["training/velocity_error_mps"] = jnp.mean(out["velocity_error_mps"])
+        term_means = jnp.mean(out["terms"], axis=0) / jnp.maximum(jnp.mean(out["length"]), 1.0)
+        for i, k in enumerate(REWARD_TERMS):
+            metrics[f"reward/{k}"] = term_means[i]
+        new = ts.replace(
+            es_state=es_state,
+            key=key,
+            generation=ts.generation + 1,
+        )
+        return new, metrics
+
+    return generation
+
+
+def make_eval_fn(env, spec: PolicySpec, cfg) -> Callable:
+    """evaluate(flat_params, key) -> metrics over the fixed `eval_commands`."""
+    commands = jnp.asarray(np.array(cfg.eval_commands, np.float32))
+    rollout = make_rollout_fn(env, spec, int(cfg.eval_episode_length_ticks))
+
+    def evaluate(flat_params, key):
+        keys = jax.random.split(key, commands.shape[0])
+        out = jax.vmap(lambda k, cmd: rollout(flat_params, k, cmd))(keys, commands)
+        return {
+            "eval/episode_reward": jnp.mean(out["return"]),
+            "eval/episode_length_ticks": jnp.mean(out["length"]),
+            "eval/fall_rate": jnp.mean(out["fell"].astype(jnp.float32)),
+            "eval/velocity_error_mps": jnp.mean(out["velocity_error_mps"]),
+        }
+
+    return evaluate
+
+
+def init_train_state(key, spec_params: jax.Array, strategy: OpenES) -> TrainState:
+    k_es, k_run = jax.random.split(key)
+    return TrainState(
+        es_state=strategy.init(k_es, spec_params),
+        key=k_run,
+        generation=jnp.zeros((), jnp.int32),
+    )
+
+
+def _to_host(metrics: dict) -> dict[str, float]:
+    return {k: float(np.asarray(v)) for k, v in metrics.items()}
+
+
+def train(
+    environment,
+    config: ml_collections.ConfigDict,
+    *,
+    run_dir: str | Path | None = None,
+    resume: bool = False,
+    progress_fn: Callable[[int, dict[str, float]], None] | None = None,
+    full_config: dict | None = None,
+) -> tuple[Callable, jax.Array, list[dict[str, float]]]:
+    """Train with OpenAI-ES. Returns (make_policy, flat_params, metrics per generation).
+
+    make_policy(flat_params) -> policy(obs [..., 12]) -> action [..., 45] in (0, 1).
+    With `run_dir`, checkpoints go to `run_dir/checkpoints` every `checkpoint_every`
+    generations (and at the end); `resume=True` continues from the latest one exactly.
+    `full_config` (a dict) is stored with every checkpoint and must match on resume.
+    """
+    cfg = config
+    _validate(cfg)
+    key = jax.random.PRNGKey(int(cfg.seed))
+    k_init, k_train, k_eval = jax.random.split(key, 3)
+    spec, theta0 = make_policy_spec(environment, k_init)
+    strategy = make_strategy(cfg)
+    ts = init_train_state(k_train, theta0, strategy)
+    stored_config = full_config if full_config is not None else cfg.to_dict()
+    fingerprint = config_fingerprint(stored_config)
+    history: list[dict[str, float]] = []
+
+    manager = None
+    if run_dir is not None:
+        manager = CheckpointManager(
+            Path(run_dir) / "checkpoints", max_to_keep=int(cfg.keep_checkpoints)
+        )
+        if resume:
+            if manager.latest_step() is None:
+                raise CheckpointError(
+                    f"--resume: no checkpoint found in {Path(run_dir) / 'checkpoints'}"
+                )
+            ts, meta = manager.restore(
+                target=ts, expected_fingerprint=fingerprint, expected_config=stored_config
+            )
+            history = list(meta.get("history", []))
+
+    generation_fn = jax.jit(make_generation_fn(environment, spec, strategy, cfg), donate_argnums=0)
+    eval_fn = jax.jit(make_eval_fn(environment, spec, cfg))
+    start_gen = int(ts.generation)
+    total = int(cfg.num_generations)
+    steps_per_gen = (
+        int(cfg.population_size)
+        * int(cfg.episodes_per_member)
+        * int(cfg.episode_length_ticks)
+        * environment.n_substeps
+    )
+    t_start = time.perf_counter()
+
+    def _meta(generation: int) -> dict:
+        return {
+            "config": stored_config,
+            "config_fingerprint": fingerprint,
+            "history": [h for h in history if h["generation"] <= generation],
+        }
+
+    try:
+        for gen in range(start_gen, total):
+            t0 = time.perf_counter()
+            ts, metrics = generation_fn(ts)
+            metrics = _to_host(metrics)
+            dt = time.perf_counter() - t0
+            metrics["generation"] = gen + 1
+            metrics["training/walltime_s"] = time.perf_counter() - t_start
+            metrics["training/generation_time_s"] = dt
+            metrics["training/sps"] = steps_per_gen / dt
+            metrics["training/env_steps"] = float((gen + 1) * steps_per_gen)
+            metrics["training/eta_s"] = (total - gen - 1) * dt
+            if cfg.eval_every and ((gen + 1) % int(cfg.eval_every) == 0 or gen + 1 == total):
+                metrics.update(
+                    _to_host(eval_fn(ts.es_state.mean, jax.random.fold_in(k_eval, gen + 1)))
+                )
+            history.append(metrics)
+            if progress_fn is not None:
+                progress_fn(gen + 1, metrics)
+            if manager is not None and (
+                (gen + 1) % int(cfg.checkpoint_every) == 0 or gen + 1 == total
+            ):
+                manager.save(gen + 1, ts, _meta(gen + 1), overwrite=True)
+    except KeyboardInterrupt:
+        # A generation interrupted mid-call has consumed (donated) `ts`; only a state that
+        # is still alive is saved. Either way the previous checkpoint stays intact.
+        if manager is not None and not ts.key.is_deleted() and int(ts.generation) > start_gen:
+            manager.save(int(ts.generation), ts, _meta(int(ts.generation)), overwrite=True)
+            manager.wait()
+        raise
+    if manager is not None:
+        manager.wait()
+
+    def make_policy(flat_params):
+        def policy(obs):
+            return spec.apply(flat_params, obs)
+
+        return policy
+
+    return make_policy, ts.es_state.mean, history
+
+
+def _validate(cfg) -> None:
+    if int(cfg.population_size) < 2 or int(cfg.population_size) % 2:
+        raise ValueError(
+            f"train.population_size must be an even number >= 2, got {cfg.population_size}"
+        )
+    for name in (
+        "num_generations",
+        "episode_length_ticks",
+        "episodes_per_member",
+        "checkpoint_every",
+    ):
+        if int(cfg[name]) < 1:
+            raise ValueError(f"train.{name} must be >= 1, got {cfg[name]}")
+    if not float(cfg.sigma) > 0:
+        raise ValueError(f"train.sigma must be positive, got {cfg.sigma}")
+    if int(cfg.chunk_size) < 0:
+        raise ValueError(f"train.chunk_size must be >= 0, got {cfg.chunk_size}")

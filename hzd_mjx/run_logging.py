@@ -1,0 +1,67 @@
+"""Host-side run records: metrics.jsonl, TensorBoard events and a progress line."""
+
+import json
+import math
+from pathlib import Path
+
+
+class MetricsWriter:
+    """Appends one JSON line per generation to `metrics.jsonl` and mirrors it to TensorBoard."""
+
+    def __init__(self, run_dir: str | Path, history: list[dict] | None = None):
+        self.run_dir = Path(run_dir)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self.path = self.run_dir / "metrics.jsonl"
+        # Rewrite from the checkpointed history, so a resumed run has no duplicate lines
+        # for generations that were run after the last checkpoint and then lost.
+        with self.path.open("w") as f:
+            for row in history or []:
+                f.write(json.dumps(row) + "\n")
+        try:
+            from tensorboardX import SummaryWriter
+
+            self._tb = SummaryWriter(str(self.run_dir / "tensorboard"))
+        except ImportError:  # pragma: no cover - tensorboardX is a dependency
+            self._tb = None
+
+    def write(self, generation: int, metrics: dict[str, float]) -> None:
+        with self.path.open("a") as f:
+            f.write(json.dumps(metrics) + "\n")
+        if self._tb is not None:
+            for k, v in metrics.items():
+                if isinstance(v, int | float) and math.isfinite(v):
+                    self._tb.add_scalar(k, v, generation)
+            self._tb.flush()
+
+    def close(self) -> None:
+        if self._tb is not None:
+            self._tb.close()
+
+
+def read_metrics(run_dir: str | Path) -> list[dict]:
+    path = Path(run_dir) / "metrics.jsonl"
+    if not path.is_file():
+        raise FileNotFoundError(f"no metrics.jsonl in {run_dir}")
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def _hms(seconds: float) -> str:
+    seconds = int(max(seconds, 0))
+    return f"{seconds // 3600:d}:{seconds % 3600 // 60:02d}:{seconds % 60:02d}"
+
+
+def format_progress(generation: int, total: int, m: dict[str, float]) -> str:
+    """One terminal line: generation, fitness, eval return, steps/s, ETA."""
+    nan = float("nan")
+    parts = [
+        f"gen {generation:>4d}/{total}",
+        f"fitness {m.get('es/fitness_mean', nan):8.2f} (max {m.get('es/fitness_max', nan):.2f})",
+        f"falls {100 * m.get('training/fall_rate', 0.0):5.1f}%",
+    ]
+    if "eval/episode_reward" in m:
+        parts.append(
+            f"eval {m['eval/episode_reward']:.2f} (|dv| {m['eval/velocity_error_mps']:.2f} m/s)"
+        )
+    parts.append(f"{m.get('training/sps', 0.0) / 1e3:8.1f} K steps/s")
+    parts.append(f"ETA {_hms(m.get('training/eta_s', 0.0))}")
+    return " | ".join(parts)

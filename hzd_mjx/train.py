@@ -1,0 +1,313 @@
+"""Train an HZD walking policy for Cassie with Evolution Strategies.
+
+    python -m hzd_mjx.train                          # preset "small": a CPU laptop, minutes
+    python -m hzd_mjx.train --preset paper           # the GPU run
+    python -m hzd_mjx.train --set train.population_size=64 --set env.push.probability=0.5
+    python -m hzd_mjx.train --resume runs/small-20261213-101500
+
+A run directory holds config.json (the resolved config), metrics.jsonl, tensorboard/,
+checkpoints/ (orbax, the last `train.keep_checkpoints`), params.npz (the final 5069
+parameters, portable), training_curve.png and summary.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+import jax
+import ml_collections
+
+from hzd_mjx.cassie import env as env_lib
+from hzd_mjx.checkpoint import save_params_portable
+from hzd_mjx.es import train as es_train
+
+#: Named overrides of `default_config()`; flat dotted keys.
+PRESETS: dict[str, dict] = {
+    "small": {
+        "train.population_size": 16,
+        "train.num_generations": 10,
+        "train.episode_length_ticks": 100,
+        "train.eval_every": 5,
+        "train.eval_episode_length_ticks": 100,
+        "train.checkpoint_every": 5,
+        "env.command.resample_times_s": (),
+    },
+    "paper": {
+        "train.population_size": 2048,
+        "train.num_generations": 150,
+        "train.episode_length_ticks": 250,
+        "train.sigma": 0.02,
+        "train.learning_rate": 0.01,
+        "train.eval_every": 10,
+        "train.eval_episode_length_ticks": 500,
+        "train.checkpoint_every": 10,
+        "env.command.resample_times_s": (2.5,),
+    },
+}
+DEFAULT_PRESET = "small"
+#: Keys that may change on --resume (they do not alter what has been computed so far).
+RESUMABLE_KEYS = ("train.num_generations",)
+
+
+def default_config() -> ml_collections.ConfigDict:
+    cfg = ml_collections.ConfigDict()
+    cfg.env = env_lib.default_config()
+    cfg.train = es_train.default_config()
+    cfg.lock()
+    return cfg
+
+
+def _flat_keys(cfg: ml_collections.ConfigDict, prefix: str = "") -> list[str]:
+    keys = []
+    for k, v in cfg.items():
+        if isinstance(v, ml_collections.ConfigDict):
+            keys += _flat_keys(v, f"{prefix}{k}.")
+        else:
+            keys.append(f"{prefix}{k}")
+    return keys
+
+
+def parse_value(text: str):
+    """`--set` values are Python literals (numbers, tuples, strings); bare words are strings."""
+    try:
+        return ast.literal_eval(text)
+    except (ValueError, SyntaxError):
+        return text
+
+
+def apply_overrides(cfg: ml_collections.ConfigDict, overrides: dict) -> None:
+    valid = _flat_keys(cfg)
+    for key, value in overrides.items():
+        if key not in valid:
+            raise KeyError(
+                f"unknown config key {key!r}; valid keys are:\n  " + "\n  ".join(sorted(valid))
+            )
+        node = cfg
+        *parents, leaf = key.split(".")
+        for p in parents:
+            node = node[p]
+        old = node[leaf]
+        if isinstance(old, tuple) and not isinstance(value, tuple):
+            value = (value,) if not isinstance(value, list) else tuple(value)
+        if isinstance(old, float) and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        try:
+            node[leaf] = value
+        except TypeError as err:
+            raise TypeError(f"bad value for {key}: {err}") from err
+
+
+def build_config(preset: str, sets: list[str]) -> ml_collections.ConfigDict:
+    if preset not in PRESETS:
+        raise KeyError(f"unknown preset {preset!r}; choose one of {sorted(PRESETS)}")
+    cfg = default_config()
+    apply_overrides(cfg, PRESETS[preset])
+    apply_overrides(cfg, parse_sets(sets))
+    return cfg
+
+
+def parse_sets(sets: list[str]) -> dict:
+    out = {}
+    for item in sets:
+        if "=" not in item:
+            raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
+        key, value = item.split("=", 1)
+        out[key.strip()] = parse_value(value.strip())
+    return out
+
+
+def _fingerprinted(cfg_dict: dict) -> dict:
+    """The part of the config that must match for a resume."""
+    out = json.loads(json.dumps(cfg_dict))
+    for key in RESUMABLE_KEYS:
+        section, leaf = key.split(".")
+        out[section].pop(leaf, None)
+    return out
+
+
+def device_description() -> str:
+    dev = jax.devices()[0]
+    return f"{dev.platform}:{getattr(dev, 'device_kind', dev.platform)} x{jax.device_count()}"
+
+
+def auto_chunk_size(cfg: ml_collections.ConfigDict) -> None:
+    """On CPU, evaluate big populations in chunks of 32 (wide vmaps have hung XLA:CPU)."""
+    if int(cfg.train.chunk_size) == 0 and jax.default_backend() == "cpu":
+        n = int(cfg.train.population_size) * int(cfg.train.episodes_per_member)
+        if n > 32 and n % 32 == 0:
+            cfg.train.chunk_size = 32
+
+
+def run(cfg: ml_collections.ConfigDict, run_dir: Path, resume: bool = False, quiet=False) -> dict:
+    """Train with `cfg` into `run_dir`; returns the summary written to summary.json."""
+    from hzd_mjx import plots
+    from hzd_mjx.run_logging import MetricsWriter, format_progress
+
+    run_dir.mkdir(parents=True, exist_ok=True)
+    cfg_dict = cfg.to_dict()
+    (run_dir / "config.json").write_text(json.dumps(cfg_dict, indent=2))
+    environment = env_lib.CassieWalk(cfg.env)
+    total = int(cfg.train.num_generations)
+    writer = None
+
+    def progress(gen: int, metrics: dict) -> None:
+        nonlocal writer
+        writer.write(gen, metrics)
+        if not quiet:
+            print(format_progress(gen, total, metrics), flush=True)
+
+    history_start = []
+    if resume:
+        from hzd_mjx.checkpoint import CheckpointManager
+
+        manager = CheckpointManager(run_dir / "checkpoints")
+        step = manager.latest_step()
+        if step is not None:
+            history_start = manager.read_metadata(step).get("history", [])
+    writer = MetricsWriter(run_dir, history_start)
+    if not quiet:
+        print(
+            f"hzd_mjx: {device_description()}, population {cfg.train.population_size}, "
+            f"{cfg.train.episode_length_ticks} ticks x {environment.n_substeps} substeps, "
+            f"{total} generations -> {run_dir}",
+            flush=True,
+        )
+    t0 = time.perf_counter()
+    try:
+        make_policy, params, history = es_train.train(
+            environment,
+            cfg.train,
+            run_dir=run_dir,
+            resume=resume,
+            progress_fn=progress,
+            full_config=_fingerprinted(cfg_dict),
+        )
+    finally:
+        writer.close()
+    wall = time.perf_counter() - t0
+    save_params_portable(
+        run_dir / "params.npz",
+        jax.device_get(params),
+        {"config": cfg_dict, "generation": total, "num_params": int(params.shape[0])},
+    )
+    plots.training_curve(history, run_dir / "training_curve.png")
+    last = history[-1] if history else {}
+    summary = {
+        "train_wall_time_s": last.get("training/walltime_s", wall),
+        "train_device": device_description(),
+        "train_samples": last.get("training/env_steps", 0.0),
+        "generations": total,
+        "final_fitness_mean": last.get("es/fitness_mean"),
+        "final_eval_reward": next(
+            (h["eval/episode_reward"] for h in reversed(history) if "eval/episode_reward" in h),
+            None,
+        ),
+        "jax": jax.__version__,
+        "date": datetime.now().isoformat(timespec="seconds"),
+    }
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+def make_parser() -> argparse.ArgumentParser:
+    keys = "\n  ".join(f"{k} = {v!r}" for k, v in _flat_items(default_config()))
+    presets = "\n".join(f"  {name}: {over}" for name, over in PRESETS.items())
+    parser = argparse.ArgumentParser(
+        prog="python -m hzd_mjx.train",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=f"presets (overrides of the defaults):\n{presets}\n\nconfig keys for --set "
+        f"(defaults before the preset):\n  {keys}",
+    )
+    parser.add_argument(
+        "--preset",
+        default=DEFAULT_PRESET,
+        help=f"named settings, one of {sorted(PRESETS)} (default {DEFAULT_PRESET})",
+    )
+    parser.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override one config key (repeatable), e.g. --set train.population_size=64",
+    )
+    parser.add_argument(
+        "--run-dir", type=Path, help="where to write the run (default runs/<preset>-<time>)"
+    )
+    parser.add_argument(
+        "--resume",
+        type=Path,
+        metavar="RUN_DIR",
+        help="continue the run in RUN_DIR from its latest checkpoint, with its own config "
+        f"(only {', '.join(RESUMABLE_KEYS)} may be changed with --set)",
+    )
+    parser.add_argument(
+        "--print-config", action="store_true", help="print the resolved config and exit"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no per-generation progress lines")
+    return parser
+
+
+def _flat_items(cfg, prefix=""):
+    for k, v in cfg.items():
+        if isinstance(v, ml_collections.ConfigDict):
+            yield from _flat_items(v, f"{prefix}{k}.")
+        else:
+            yield f"{prefix}{k}", v
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = make_parser().parse_args(argv)
+    try:
+        if args.resume is not None:
+            cfg_path = args.resume / "config.json"
+            if not cfg_path.is_file():
+                raise FileNotFoundError(
+                    f"--resume: {cfg_path} not found (is {args.resume} a run directory?)"
+                )
+            cfg = default_config()
+            stored = json.loads(cfg_path.read_text())
+            apply_overrides(cfg, dict(_flat_items(ml_collections.ConfigDict(stored))))
+            sets = parse_sets(args.sets)
+            bad = sorted(set(sets) - set(RESUMABLE_KEYS))
+            if bad:
+                raise ValueError(
+                    f"--resume keeps the run's config; cannot change {bad} "
+                    f"(only {list(RESUMABLE_KEYS)})"
+                )
+            apply_overrides(cfg, sets)
+            run_dir = args.resume
+        else:
+            cfg = build_config(args.preset, args.sets)
+            run_dir = args.run_dir or Path("runs") / (
+                f"{args.preset}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
+            )
+        auto_chunk_size(cfg)
+        env_lib.validate_config(cfg.env)
+        if args.print_config:
+            print(json.dumps(cfg.to_dict(), indent=2))
+            return 0
+        summary = run(cfg, run_dir, resume=args.resume is not None, quiet=args.quiet)
+    except (KeyError, ValueError, TypeError, FileNotFoundError) as err:
+        msg = err.args[0] if isinstance(err, KeyError) and err.args else err
+        print(f"error: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted: the last checkpoint is kept; continue with --resume", file=sys.stderr)
+        return 130
+    print(
+        f"done in {summary['train_wall_time_s']:.1f} s on {summary['train_device']}: "
+        f"final eval return {summary['final_eval_reward']}, parameters in {run_dir / 'params.npz'}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

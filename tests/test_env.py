@@ -1,0 +1,144 @@
+"""The walking environment: Brax API, jit/vmap, rewards, termination, pushes, bad input."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from hzd_mjx.cassie import env as env_lib
+from hzd_mjx.cassie.randomize import randomize_model
+
+MID_ACTION = jnp.full(45, 0.5)
+
+
+def _rollout(step, state, n, action=MID_ACTION):
+    states = []
+    for _ in range(n):
+        state = step(state, action)
+        states.append(state)
+    return states
+
+
+def test_brax_interface(env):
+    from brax.envs.base import Env
+
+    assert isinstance(env, Env)
+    assert env.observation_size == 12
+    assert env.action_size == 45
+    assert env.n_substeps == 10  # 20 ms tick at the 2 ms model timestep
+
+
+def test_reset_and_step_compile_once_and_stay_finite(env, jit_env):
+    reset, step = jit_env
+    state = reset(jax.random.PRNGKey(0))
+    assert state.obs.shape == (12,)
+    states = _rollout(step, state, 5)
+    assert step._cache_size() == 1  # feeding the step its own output does not retrace
+    for s in states:
+        assert np.all(np.isfinite(np.asarray(s.obs)))
+        assert np.isfinite(float(s.reward))
+    weights = env.config.reward.weights
+    for k in env_lib.REWARD_TERMS:
+        value = float(states[-1].metrics[f"reward/{k}"])
+        assert 0.0 <= value <= weights[k] + 1e-6, k
+    assert float(states[0].reward) > 0.5  # standing near home earns most of every term
+
+
+def test_command_in_range_and_resampled(env, jit_env):
+    reset, step = jit_env
+    cfg = env.config.command
+    for seed in range(4):
+        cmd = np.asarray(reset(jax.random.PRNGKey(seed)).info["command"])
+        assert cfg.vx_range_mps[0] <= cmd[0] <= cfg.vx_range_mps[1]
+        assert cfg.vy_range_mps[0] <= cmd[1] <= cfg.vy_range_mps[1]
+    state = reset(jax.random.PRNGKey(1))
+    before = np.asarray(state.info["command"])
+    after = np.asarray(_rollout(step, state, 3)[-1].info["command"])  # crosses t = 0.05 s
+    assert not np.allclose(before, after)
+    assert np.allclose(np.asarray(state.obs[:2]), before)
+
+
+def test_vmap_over_batch(batched_env):
+    reset, step = batched_env
+    states = reset(jax.random.split(jax.random.PRNGKey(0), 4))
+    states = step(states, jnp.full((4, 45), 0.5))
+    assert states.obs.shape == (4, 12) and states.reward.shape == (4,)
+    assert np.all(np.isfinite(np.asarray(states.obs)))
+
+
+def test_push_topples_robot_and_terminates(env, jit_env):
+    reset, step = jit_env
+    state = reset(jax.random.PRNGKey(0))
+    info = dict(state.info)
+    info.update(
+        push_force_N=jnp.array([0.0, 400.0, 0.0]),
+        push_start_s=jnp.float32(0.0),
+        push_end_s=jnp.float32(2.0),
+    )
+    state = state.replace(info=info)
+    done_at = None
+    for i, s in enumerate(_rollout(step, state, 60)):
+        assert np.all(np.isfinite(np.asarray(s.obs)))
+        if float(s.done) == 1.0:
+            done_at = i
+            break
+    assert done_at is not None, "a 400 N sideways push for 1.2 s must topple Cassie"
+
+
+def test_non_finite_state_terminates_without_nan(jit_env):
+    reset, step = jit_env
+    state = reset(jax.random.PRNGKey(0))
+    bad = state.pipeline_state.replace(qvel=state.pipeline_state.qvel.at[0].set(jnp.nan))
+    out = step(state.replace(pipeline_state=bad), MID_ACTION)
+    assert float(out.done) == 1.0
+    assert np.isfinite(float(out.reward))
+    assert np.all(np.isfinite(np.asarray(out.obs)))
+    for v in out.metrics.values():
+        assert np.isfinite(float(v))
+
+
+def test_action_latched_only_after_a_switch(jit_env):
+    reset, step = jit_env
+    state = reset(jax.random.PRNGKey(0))
+    first = jnp.full(45, 0.4)
+    state = step(state, first)
+    np.testing.assert_allclose(np.asarray(state.info["held_action"]), 0.4)
+    assert not bool(state.info["latch_pending"])  # no stance switch in the first 20 ms
+    state = step(state, jnp.full(45, 0.9))
+    np.testing.assert_allclose(np.asarray(state.info["held_action"]), 0.4)
+
+
+def test_domain_randomization_batches_model(env):
+    keys = jax.random.split(jax.random.PRNGKey(0), 3)
+    model, in_axes = randomize_model(env.mjx_model, keys)
+    assert model.body_mass.shape == (3, env.mjx_model.body_mass.shape[0])
+    assert in_axes.body_mass == 0 and in_axes.geom_size is None
+    assert not np.allclose(np.asarray(model.body_mass[0]), np.asarray(model.body_mass[1]))
+    nominal = np.asarray(env.mjx_model.body_mass)
+    links = nominal > 0
+    ratio = np.asarray(model.body_mass)[:, links] / nominal[None, links]
+    assert np.all((ratio >= 0.9) & (ratio <= 1.1))
+    feet = np.asarray(env.mjx_model.geom_contype) > 0
+    friction = np.asarray(model.geom_friction)[:, feet, 0]
+    assert np.all((friction >= 0.5) & (friction <= 1.2))
+
+    step = jax.jit(jax.vmap(env.step_with_model, in_axes=(in_axes, 0, 0)))
+    states = jax.vmap(env.reset)(keys)
+    states = step(model, states, jnp.full((3, 45), 0.5))
+    assert np.all(np.isfinite(np.asarray(states.obs)))
+
+
+def test_bad_config_and_command_errors(env):
+    with pytest.raises(KeyError, match="unknown config key 'reward.wieghts'"):
+        env_lib.make_env({"reward.wieghts": 1.0})
+    with pytest.raises(KeyError, match="valid keys"):
+        env_lib.make_env({"command.vx_rnage_mps": (0, 1)})
+    with pytest.raises(ValueError, match="action_range"):
+        env_lib.make_env({"action_range": "sideways"})
+    with pytest.raises(ValueError, match="control_dt_s"):
+        env_lib.make_env({"control_dt_s": 0.003})
+    with pytest.raises(ValueError, match="vx=1.5 m/s is outside"):
+        env.validate_command((1.5, 0.0))
+    with pytest.raises(ValueError, match="vy=-0.4 m/s is outside"):
+        env.validate_command((0.0, -0.4))
+    np.testing.assert_allclose(env.validate_command((0.5, 0.1)), [0.5, 0.1])
