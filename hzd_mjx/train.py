@@ -291,6 +291,7 @@ def main(argv: list[str] | None = None) -> int:
             )
         auto_chunk_size(cfg)
         env_lib.validate_config(cfg.env)
+        es_train.validate_config(cfg.train)
         if args.print_config:
             print(json.dumps(cfg.to_dict(), indent=2))
             return 0

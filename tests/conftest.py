@@ -29,7 +29,7 @@ def mj_model():
 def env():
     from hzd_mjx.cassie.env import make_env
 
-    return make_env({"command.resample_times_s": (0.05,)})
+    return make_env({"command.resample_times_s": (2.5,)})
 
 
 @pytest.fixture(scope="session")

@@ -53,7 +53,7 @@ def test_command_in_range_and_resampled(env, jit_env):
         assert cfg.vy_range_mps[0] <= cmd[1] <= cfg.vy_range_mps[1]
     state = reset(jax.random.PRNGKey(1))
     before = np.asarray(state.info["command"])
-    after = np.asarray(_rollout(step, state, 3)[-1].info["command"])  # crosses t = 0.05 s
+    after = np.asarray(_rollout(step, state, 130)[-1].info["command"])  # crosses t = 2.5 s
     assert not np.allclose(before, after)
     assert np.allclose(np.asarray(state.obs[:2]), before)
 

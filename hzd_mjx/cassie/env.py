@@ -106,6 +106,20 @@ def default_config() -> ml_collections.ConfigDict:
     return cfg
 
 
+def output_scaling_from_config(policy_cfg, bezier_degree: int) -> pol.OutputScaling:
+    """Output ranges centred on the nominal gait: α ± `alpha_halfwidth_rad`, gains over
+    `gain_scale_range` × the nominal gains, K_d scale over `kd_scale_range`."""
+    scale = np.asarray(policy_cfg.gain_scale_range, np.float64)
+    return pol.default_output_scaling(
+        hzd.nominal_alpha(bezier_degree),
+        policy_cfg.alpha_halfwidth_rad,
+        kd_scale_range=tuple(policy_cfg.kd_scale_range),
+        kfp_range=tuple(tuple(g * scale) for g in hzd.NOMINAL_KFP),
+        kt_range=tuple(tuple(g * scale) for g in hzd.NOMINAL_KT),
+        clip_to_joint_range=False,
+    )
+
+
 def _check_range(name, lo_hi, bound=None):
     lo, hi = (float(v) for v in lo_hi)
     if not lo <= hi:
@@ -152,18 +166,7 @@ class CassieWalk(Env):
             ctrl_cfg.dt_s = dt
         self._ctrl_init, self._ctrl_step = hzd.make_hzd_controller(ctrl_cfg)
         self.bezier_degree = int(ctrl_cfg.bezier_degree)
-        self.output_scaling = pol.default_output_scaling(
-            hzd.nominal_alpha(self.bezier_degree),
-            cfg.policy.alpha_halfwidth_rad,
-            kd_scale_range=tuple(cfg.policy.kd_scale_range),
-            kfp_range=tuple(
-                tuple(g * np.asarray(cfg.policy.gain_scale_range)) for g in hzd.NOMINAL_KFP
-            ),
-            kt_range=tuple(
-                tuple(g * np.asarray(cfg.policy.gain_scale_range)) for g in hzd.NOMINAL_KT
-            ),
-            clip_to_joint_range=False,
-        )
+        self.output_scaling = output_scaling_from_config(cfg.policy, self.bezier_degree)
         self._home_qpos = jnp.asarray(self.mj_model.key(c.HOME_KEYFRAME).qpos, jnp.float32)
         self._sole_ids = np.array([self.mj_model.site(n).id for n in c.SOLE_SITES])
         self._foot_ids = np.array([self.mj_model.site(n).id for n in c.FOOT_SITES])
@@ -337,10 +340,9 @@ class CassieWalk(Env):
         return sensors.hzd_observation(data.qpos, data.qvel, data.site_xpos[self._sole_ids, 2], cmd)
 
     def _observation(self, hobs: hzd.HZDObservation, cs: hzd.HZDState) -> jax.Array:
-        obs = jnp.concatenate(
-            [hobs.command, cs.step_velocity, cs.step_velocity_error, hobs.rpy, hobs.rpy_rate]
-        )
-        return jnp.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
+        from hzd_mjx.walking_controller import policy_observation
+
+        return policy_observation(hobs, cs)
 
     def _fell(self, data: mjx.Data, hobs: hzd.HZDObservation) -> jax.Array:
         t = self._config.termination

@@ -239,7 +239,7 @@ def train(
     `full_config` (a dict) is stored with every checkpoint and must match on resume.
     """
     cfg = config
-    _validate(cfg)
+    validate_config(cfg)
     key = jax.random.PRNGKey(int(cfg.seed))
     k_init, k_train, k_eval = jax.random.split(key, 3)
     spec, theta0 = make_policy_spec(environment, k_init)
@@ -325,7 +325,8 @@ def train(
     return make_policy, ts.es_state.mean, history
 
 
-def _validate(cfg) -> None:
+def validate_config(cfg) -> None:
+    """Raise ValueError naming the first bad `train` setting."""
     if int(cfg.population_size) < 2 or int(cfg.population_size) % 2:
         raise ValueError(
             f"train.population_size must be an even number >= 2, got {cfg.population_size}"

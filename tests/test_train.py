@@ -1,0 +1,113 @@
+"""The ES trainer on the tiny Cassie config: updates, exact resume, CLI errors."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from hzd_mjx import train as cli
+from hzd_mjx.checkpoint import CheckpointError
+from hzd_mjx.es import train as es_train
+
+TINY = {
+    "train.population_size": 4,
+    "train.episode_length_ticks": 5,
+    "train.eval_every": 2,
+    "train.eval_episode_length_ticks": 5,
+    "train.eval_commands": ((0.0, 0.0), (0.5, 0.0)),
+    "train.checkpoint_every": 1,
+    "env.command.resample_times_s": (),
+}
+
+
+def _tiny_config(num_generations):
+    cfg = cli.build_config("small", [])
+    cli.apply_overrides(cfg, {**TINY, "train.num_generations": num_generations})
+    return cfg
+
+
+def test_two_generations_change_params_and_stay_finite(env):
+    cfg = _tiny_config(2)
+    spec, theta0 = es_train.make_policy_spec(env, jax.random.PRNGKey(int(cfg.train.seed)))
+    make_policy, params, history = es_train.train(env, cfg.train)
+    assert params.shape == (5069,) == theta0.shape
+    assert not np.allclose(np.asarray(params), np.asarray(theta0))
+    assert len(history) == 2
+    for h in history:
+        assert np.isfinite(h["es/fitness_mean"]) and h["es/num_nonfinite"] == 0
+    assert "eval/episode_reward" in history[-1]
+    action = make_policy(params)(jnp.zeros(12))
+    assert action.shape == (45,) and np.all((np.asarray(action) >= 0) & (np.asarray(action) <= 1))
+
+
+def test_resume_two_plus_two_equals_four(tmp_path):
+    cfg4 = _tiny_config(4)
+    summary = cli.run(cfg4, tmp_path / "straight", quiet=True)
+    straight = np.load(tmp_path / "straight" / "params.npz")["params"]
+    assert summary["generations"] == 4
+
+    cfg2 = _tiny_config(2)
+    cli.run(cfg2, tmp_path / "split", quiet=True)
+    assert (
+        cli.main(
+            ["--resume", str(tmp_path / "split"), "--set", "train.num_generations=4", "--quiet"]
+        )
+        == 0
+    )
+    resumed = np.load(tmp_path / "split" / "params.npz")["params"]
+    np.testing.assert_array_equal(straight, resumed)
+    lines = (tmp_path / "split" / "metrics.jsonl").read_text().splitlines()
+    assert [json.loads(x)["generation"] for x in lines] == [1, 2, 3, 4]
+    for name in ("config.json", "training_curve.png", "summary.json", "tensorboard"):
+        assert (tmp_path / "split" / name).exists(), name
+
+
+def test_resume_rejects_other_config_and_missing_checkpoint(tmp_path, capsys):
+    cfg = _tiny_config(1)
+    cli.run(cfg, tmp_path / "run", quiet=True)
+    stored = json.loads((tmp_path / "run" / "config.json").read_text())
+    stored["train"]["sigma"] = 0.5
+    (tmp_path / "run" / "config.json").write_text(json.dumps(stored))
+    with pytest.raises(CheckpointError, match="sigma"):
+        cli.run(_load(tmp_path / "run"), tmp_path / "run", resume=True, quiet=True)
+    assert cli.main(["--resume", str(tmp_path / "nothing")]) == 2
+    assert "not found" in capsys.readouterr().err
+
+
+def _load(run_dir):
+    cfg = cli.default_config()
+    stored = json.loads((run_dir / "config.json").read_text())
+    cli.apply_overrides(cfg, dict(cli._flat_items(__import__("ml_collections").ConfigDict(stored))))
+    return cfg
+
+
+def test_cli_rejects_unknown_keys_and_bad_values(capsys):
+    assert cli.main(["--set", "train.populaton_size=8"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown config key 'train.populaton_size'" in err and "train.population_size" in err
+    assert cli.main(["--set", "train.population_size=7", "--print-config"]) == 2
+    assert "even" in capsys.readouterr().err
+    assert cli.main(["--preset", "nope"]) == 2
+    assert "unknown preset" in capsys.readouterr().err
+    assert cli.main(["--set", "env.command.vx_range_mps=(1.0, -1.0)", "--print-config"]) == 2
+    assert "vx_range_mps" in capsys.readouterr().err
+    assert cli.main(["--set", "noequals"]) == 2
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["--help"])
+    assert exit_info.value.code == 0
+    assert "--resume" in capsys.readouterr().out
+
+
+def test_chunked_population_equals_plain_vmap():
+    def f(x, k):
+        return {"y": jnp.sin(x).sum() + jax.random.normal(k)}
+
+    xs = jnp.arange(64.0).reshape(16, 4)
+    keys = jax.random.split(jax.random.PRNGKey(0), 16)
+    plain = es_train._batched(f, 0, 16)(xs, keys)
+    chunked = es_train._batched(f, 4, 16)(xs, keys)
+    np.testing.assert_allclose(np.asarray(plain["y"]), np.asarray(chunked["y"]), rtol=1e-6)
+    with pytest.raises(ValueError, match="multiple of chunk_size"):
+        es_train._batched(f, 5, 16)
