@@ -126,6 +126,7 @@ def default_config() -> ml_collections.ConfigDict:
     cfg.heading_limit_rad = 0.2
     cfg.torso_rate_gain_s = 0.1
     cfg.swing_tilt_compensation = 1.0
+    cfg.neutral_point_time_s = 0.0
     cfg.lock()
     return cfg
 
@@ -337,7 +338,13 @@ def make_hzd_controller(
             params.kt, roll, pitch, obs.rpy_rate[0], obs.rpy_rate[1], cfg.torso_rate_gain_s
         )
         ramp = reg.smoothstep(s)
-        swing_delta = reg.foot_placement(params.kfp, state.velocity_filtered - obs.command, ramp)
+        swing_delta = reg.foot_placement(
+            params.kfp,
+            state.velocity_filtered - obs.command,
+            ramp,
+            state.velocity_filtered,
+            cfg.neutral_point_time_s,
+        )
         swing_delta = swing_delta + ramp * (
             reg.heading_hold(yaw, cfg.heading_limit_rad)
             + cfg.swing_tilt_compensation * reg.swing_tilt_compensation(roll, pitch)

@@ -22,19 +22,25 @@ def smoothstep(x):
     return x * x * (3.0 - 2.0 * x)
 
 
-def foot_placement(kfp, velocity_error_mps, blend):
-    """Swing-leg correction [5] (rad) for a step-averaged velocity error.
+def foot_placement(kfp, velocity_error_mps, blend, velocity_mps=None, neutral_time_s=0.0):
+    """Swing-leg correction [5] (rad) for a velocity error (Raibert-style placement).
+
+    The swing foot lands ``neutral_time_s · v + kfp ⊙ (v - v_d)`` from under the hip: the
+    first term is the neutral point that keeps a steady speed, the second corrects errors.
 
     Args:
       kfp: [2] gains (m of foot displacement per m/s of error), sagittal and lateral.
       velocity_error_mps: [2] (measured - desired) velocity in the heading frame.
       blend: scalar in [0, 1], how much of the correction is applied (grows over the step).
+      velocity_mps: [2] measured velocity for the neutral-point term (None: no such term).
+      neutral_time_s: neutral-point time (s), about half the stance duration.
     Returns:
       [5] increments for the swing leg: a faster-than-desired robot steps further forward
       (more hip pitch) and a robot drifting towards +y steps further towards +y (more roll).
     """
-    dx = kfp[0] * velocity_error_mps[0]
-    dy = kfp[1] * velocity_error_mps[1]
+    neutral = 0.0 if velocity_mps is None else neutral_time_s * velocity_mps
+    dx = kfp[0] * velocity_error_mps[0] + (neutral[0] if velocity_mps is not None else 0.0)
+    dy = kfp[1] * velocity_error_mps[1] + (neutral[1] if velocity_mps is not None else 0.0)
     delta = jnp.zeros(5)
     delta = delta.at[HIP_PITCH].set(dx / LEG_LENGTH_M)
     delta = delta.at[HIP_ROLL].set(dy / LEG_LENGTH_M)

@@ -1,0 +1,64 @@
+"""The evaluation pipeline on a tiny protocol (nominal gait): files, keys, sane values."""
+
+import json
+
+import numpy as np
+import pytest
+
+from hzd_mjx import evaluate as ev
+
+TINY = ev.Protocol(
+    tracking_seconds=1.0,
+    steady_state_from_s=0.4,
+    tracking_vx=(0.0,),
+    tracking_vy=(0.0,),
+    schedule=((0.0, 0.0), (0.2, 0.0)),
+    schedule_segment_s=0.4,
+    limit_cycle_vx=0.0,
+    push_walk_vx=0.0,
+    push_start_s=0.2,
+    push_duration_s=0.3,
+    push_episode_s=0.8,
+    push_magnitudes_N=(0, 400),
+    response_vx=0.0,
+)
+
+
+@pytest.mark.parametrize("engine", ["mujoco_full", "mjx"])
+def test_evaluate_engine_on_nominal_gait(tmp_path, engine):
+    policy = ev._Policy(None)
+    res = ev.evaluate_engine(engine, policy, TINY, tmp_path, print)
+    # Stepping in place at zero command for 1 s: no fall; the step averages of the first
+    # second still hold the start-up sway (about 0.45 m/s in the full model), so the bound
+    # here only catches a broken pipeline (an unmeasured error is inf).
+    assert res["falls"] == 0
+    assert res["tracking_abs_error_max_mps"] < 0.8
+    # 0 N is survived; 400 N for 0.3 s topples it in every direction.
+    for name in ("forward", "backward", "lateral"):
+        assert res[f"push_{name}_max_N"] == 0.0
+    for name in ("tracking", "limit_cycle", "push_response"):
+        assert (tmp_path / f"{name}_{engine}.png").stat().st_size > 1000
+
+
+def test_cli_errors_and_summary(tmp_path, capsys):
+    assert ev.main([str(tmp_path / "missing")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    (tmp_path / "run").mkdir()
+    np.savez(tmp_path / "run" / "params.npz", params=np.zeros(7))
+    assert ev.main([str(tmp_path / "run")]) == 2
+    assert ev.largest_survived([0, 10, 20, 30], [False, False, True, False]) == 10.0
+    acc = ev.acceptance(
+        {
+            "falls": 0,
+            "tracking_abs_error_max_mps": 0.05,
+            "push_forward_max_N": 40,
+            "push_backward_max_N": 40,
+        }
+    )
+    assert acc == {
+        "no_falls": True,
+        "tracking_error_le_0p1_mps": True,
+        "push_forward_ge_40N": True,
+        "push_backward_ge_45N": False,
+    }
+    json.dumps(acc)
