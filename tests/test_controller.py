@@ -94,7 +94,9 @@ def test_step_switches_on_timeout_and_on_touchdown_after_lift():
 def test_desired_joints_start_at_measured_joints():
     """Continuity: at s = 0 the (unregulated) target equals the measured joints."""
     params = _random_params(jax.random.PRNGKey(6)).replace(kfp=jnp.zeros(2), kt=jnp.zeros(2))
-    obs = _random_obs(jax.random.PRNGKey(7)).replace(rpy=jnp.zeros(3), rpy_rate=jnp.zeros(3))
+    obs = _random_obs(jax.random.PRNGKey(7)).replace(
+        rpy=jnp.zeros(3), rpy_rate=jnp.zeros(3), velocity=jnp.zeros(2), command=jnp.zeros(2)
+    )
     for stance in (0, 1):
         state = INIT(obs, stance=stance)
         q_target, _ = STEP.desired_joints(params, state, obs)

@@ -126,36 +126,38 @@ def default_config() -> ml_collections.ConfigDict:
     cfg.heading_limit_rad = 0.2
     cfg.torso_rate_gain_s = 0.1
     cfg.swing_tilt_compensation = 1.0
-    cfg.neutral_point_time_s = 0.0
+    cfg.neutral_point_time_s = 0.1
     cfg.lock()
     return cfg
 
 
-#: Nominal stepping-in-place gait, [10, 4] (rad, left convention, Bézier degree 3), with
-#: kfp = (0.664, 0.334) and kt = (0.77, 1.917). Found by a (1+1) random search in C MuJoCo
-#: over 12 gait numbers (stance pose, swing knee/hip lift with the knee lift capped at
-#: 0.9 rad, swing roll, gains), scoring 10 s of survival, little drift and swing-foot
-#: clearance at zero command, then clipped into the joint ranges. The stance leg holds a
-#: crouch; the swing leg lifts the knee high (hip pitch to its 1.396 rad limit) and lands
-#: slightly wider. It keeps Cassie up for 10 s at zero command in the MJX training model
-#: (31 steps, RMS drift 0.2 m/s) but tracks no velocity: that is what training is for.
+#: Nominal gait, [10, 4] (rad, left convention, Bézier degree 3), with the gains below.
+#: Found in two stages of (1+1) random search in C MuJoCo on the training model: first 12
+#: gait numbers (stance pose, swing knee/hip lift with the knee lift capped at 0.9 rad,
+#: swing roll, gains) scoring 10 s of stepping in place with little drift and real foot
+#: clearance; then 8 numbers (gains, stance pitch, swing end pitch/roll, knee lift) with the
+#: Raibert neutral-point term on (``neutral_point_time_s`` = 0.1 s), scoring survival and
+#: tracking over 6 s at commands (0, 0), (0.5, 0), (-0.3, 0), (0.2, 0.2), (1.0, 0) m/s.
+#: Coefficients are clipped into the joint ranges. The stance leg holds a crouch; the swing
+#: leg lifts the knee high (hip pitch at its 1.396 rad limit mid-swing). It survives all five
+#: commands but tracks them loosely (errors 0.2-0.7 m/s): training does the rest.
 NOMINAL_ALPHA = np.array(
     [
         [-0.011, -0.011, -0.011, -0.011],
         [0.0, 0.0, 0.0, 0.0],
-        [0.265, 0.265, 0.265, 0.265],
+        [0.244, 0.244, 0.244, 0.244],
         [-0.971, -0.971, -0.971, -0.971],
         [-1.7, -1.7, -1.7, -1.7],
-        [-0.011, -0.038, -0.066, -0.093],
+        [-0.011, -0.038, -0.066, -0.105],
         [0.0, 0.0, 0.0, 0.0],
-        [0.265, 1.396, 1.396, 0.214],
-        [-0.971, -2.171, -2.171, -0.971],
+        [0.244, 1.396, 1.396, 0.373],
+        [-0.971, -2.309, -2.309, -0.971],
         [-1.7, -2.444, -2.444, -1.63],
     ],
     dtype=np.float32,
 )
-NOMINAL_KFP = (0.664, 0.334)
-NOMINAL_KT = (0.77, 1.917)
+NOMINAL_KFP = (0.305, 0.285)
+NOMINAL_KT = (0.852, 2.055)
 
 
 def nominal_alpha(bezier_degree: int = 3) -> np.ndarray:
