@@ -35,7 +35,11 @@ def _cpu_model() -> str:
 def versions() -> dict:
     import mujoco
 
-    out = {"jax": jax.__version__, "mujoco": mujoco.__version__, "python": platform.python_version()}
+    out = {
+        "jax": jax.__version__,
+        "mujoco": mujoco.__version__,
+        "python": platform.python_version(),
+    }
     try:
         import brax
 

@@ -73,7 +73,9 @@ def c_mujoco_sps(variant: str, seconds: float = 2.0) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--batch-sizes", type=int, nargs="+", default=[1024, 4096, 16384])
     parser.add_argument("--steps", type=int, default=100, help="physics steps per timed call")
     args = parser.parse_args()
@@ -94,7 +96,8 @@ def main() -> None:
     line = (
         f"raw MJX {best['physics_steps_per_s'] / 1e6:.2f} M steps/s at batch {best['batch']} "
         f"({best['sim_seconds_per_wall_second']:.0f} sim s/s); C MuJoCo one core: "
-        f"{cpu[0]['steps_per_s_one_core']:.0f} (mjx model), {cpu[1]['steps_per_s_one_core']:.0f} (full)"
+        f"{cpu[0]['steps_per_s_one_core']:.0f} (mjx model), "
+        f"{cpu[1]['steps_per_s_one_core']:.0f} (full)"
     )
     write_results("physics_sps", {"mjx": rows, "c_mujoco": cpu}, line)
 

@@ -44,7 +44,9 @@ def generation_sps(env, population: int, ticks: int) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--populations", type=int, nargs="+", default=[256, 1024, 4096])
     parser.add_argument("--ticks", type=int, default=50, help="control ticks per episode")
     args = parser.parse_args()
@@ -60,7 +62,8 @@ def main() -> None:
         print(
             f"P {p:6d}: trainer {ours['physics_steps_per_s'] / 1e6:6.3f} M physics steps/s "
             f"({ours['policy_steps_per_s'] / 1e3:7.1f} K policy steps/s, "
-            f"{ours['sim_seconds_per_wall_second']:8.0f} sim s/s), raw {raw['physics_steps_per_s'] / 1e6:6.3f} M, "
+            f"{ours['sim_seconds_per_wall_second']:8.0f} sim s/s), "
+            f"raw {raw['physics_steps_per_s'] / 1e6:6.3f} M, "
             f"ratio {ours['ratio_to_raw']:.2f} (compile {ours['compile_s']:.0f} s)",
             flush=True,
         )
