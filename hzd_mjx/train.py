@@ -39,20 +39,21 @@ PRESETS: dict[str, dict] = {
         "env.command.resample_times_s": (),
     },
     "paper": {
-        "train.population_size": 2048,
-        "train.num_generations": 150,
-        "train.episode_length_ticks": 250,
+        "train.population_size": 1024,
+        "train.episodes_per_member": 4,
+        "train.num_generations": 300,
+        "train.episode_length_ticks": 200,
         "train.sigma": 0.02,
         "train.learning_rate": 0.01,
         "train.eval_every": 10,
         "train.eval_episode_length_ticks": 500,
         "train.checkpoint_every": 10,
-        "env.command.resample_times_s": (2.5,),
+        "env.command.resample_times_s": (2.0,),
     },
 }
 DEFAULT_PRESET = "small"
 #: Keys that may change on --resume (they do not alter what has been computed so far).
-RESUMABLE_KEYS = ("train.num_generations",)
+RESUMABLE_KEYS = ("train.num_generations", "train.max_wall_time_s")
 
 
 def default_config() -> ml_collections.ConfigDict:
@@ -191,10 +192,11 @@ def run(cfg: ml_collections.ConfigDict, run_dir: Path, resume: bool = False, qui
     finally:
         writer.close()
     wall = time.perf_counter() - t0
+    done = int(history[-1]["generation"]) if history else 0
     save_params_portable(
         run_dir / "params.npz",
         jax.device_get(params),
-        {"config": cfg_dict, "generation": total, "num_params": int(params.shape[0])},
+        {"config": cfg_dict, "generation": done, "num_params": int(params.shape[0])},
     )
     plots.training_curve(history, run_dir / "training_curve.png")
     last = history[-1] if history else {}
@@ -202,7 +204,7 @@ def run(cfg: ml_collections.ConfigDict, run_dir: Path, resume: bool = False, qui
         "train_wall_time_s": last.get("training/walltime_s", wall),
         "train_device": device_description(),
         "train_samples": last.get("training/env_steps", 0.0),
-        "generations": total,
+        "generations": done,
         "final_fitness_mean": last.get("es/fitness_mean"),
         "final_eval_reward": next(
             (h["eval/episode_reward"] for h in reversed(history) if "eval/episode_reward" in h),

@@ -309,7 +309,9 @@ class CassieWalk(Env):
         done = (fell | ~finite).astype(jnp.float32)
         reward = jnp.where(finite, jnp.sum(weighted), 0.0)
 
-        metrics = {f"reward/{k}": weighted[i] for i, k in enumerate(REWARD_TERMS)}
+        # Keep keys that wrappers added to the metrics (Brax's EvalWrapper adds 'reward').
+        metrics = dict(state.metrics)
+        metrics.update({f"reward/{k}": weighted[i] for i, k in enumerate(REWARD_TERMS)})
         metrics["num_steps"] = cs.num_steps.astype(jnp.float32)
         metrics["velocity_error_mps"] = jnp.linalg.norm(cs.velocity_filtered - cmd)
         new_info = {

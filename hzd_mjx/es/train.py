@@ -50,6 +50,7 @@ def default_config() -> ml_collections.ConfigDict:
     cfg.checkpoint_every = 5
     cfg.keep_checkpoints = 3
     cfg.chunk_size = 0  # 0: one vmap; >0: lax.map over chunks of this many members
+    cfg.max_wall_time_s = 0.0  # >0: stop (checkpoint, outputs) once training took this long
     cfg.lock()
     return cfg
 
@@ -295,17 +296,23 @@ def train(
             metrics["training/sps"] = steps_per_gen / dt
             metrics["training/env_steps"] = float((gen + 1) * steps_per_gen)
             metrics["training/eta_s"] = (total - gen - 1) * dt
-            if cfg.eval_every and ((gen + 1) % int(cfg.eval_every) == 0 or gen + 1 == total):
+            last = gen + 1 == total or (
+                0 < float(cfg.max_wall_time_s) <= time.perf_counter() - t_start
+            )
+            if cfg.eval_every and ((gen + 1) % int(cfg.eval_every) == 0 or last):
                 metrics.update(
                     _to_host(eval_fn(ts.es_state.mean, jax.random.fold_in(k_eval, gen + 1)))
                 )
             history.append(metrics)
             if progress_fn is not None:
                 progress_fn(gen + 1, metrics)
+            out_of_time = 0 < float(cfg.max_wall_time_s) <= time.perf_counter() - t_start
             if manager is not None and (
-                (gen + 1) % int(cfg.checkpoint_every) == 0 or gen + 1 == total
+                (gen + 1) % int(cfg.checkpoint_every) == 0 or gen + 1 == total or out_of_time
             ):
                 manager.save(gen + 1, ts, _meta(gen + 1), overwrite=True)
+            if out_of_time:
+                break
     except KeyboardInterrupt:
         # A generation interrupted mid-call has consumed (donated) `ts`; only a state that
         # is still alive is saved. Either way the previous checkpoint stays intact.
