@@ -8,9 +8,14 @@ control ticks of the environment with done-masking (a fallen member stops collec
 reward), the returns go to ES `tell` (centred ranks, weight decay, optax update). Host
 work (logging, timing, checkpoints, evaluation scheduling) stays in :func:`train`'s loop.
 
-On CPU, XLA has been seen to hang on very wide vmapped MJX steps (batch 64, all threads
-parked in futex waits); `chunk_size` evaluates the population as a `lax.map` over chunks
-of that many members instead (0 = one vmap over the whole population, the GPU default).
+On CPU a vmapped MJX step at batch >= 64 deadlocks on a 2-core machine (jax 0.10.2): the
+Newton solver's batched Cholesky is a LAPACK custom call (`lapack_spotrf_ffi`) whose
+`ParallelBatchMap` splits the batch into tasks on XLA's intra-op thread pool and blocks on
+a counter; when the thunk executor runs two such calls at once, both pool threads block
+inside them and the tasks they wait for never run (seen in gdb: both `tf_XLAEigen` threads
+in `BlockingCounter::Wait`, the main thread in `BlockUntilReady`). Batches of 48 and less
+are not split and run. `chunk_size` therefore evaluates the population as a `lax.map` over
+chunks of that many members (the CLI picks 32 on CPU; 0 = one vmap, the GPU default).
 """
 
 from __future__ import annotations
