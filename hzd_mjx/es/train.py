@@ -21,6 +21,7 @@ chunks of that many members (the CLI picks 32 on CPU; 0 = one vmap, the GPU defa
 from __future__ import annotations
 
 import dataclasses
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -315,7 +316,7 @@ def train(
             if manager is not None and (
                 (gen + 1) % int(cfg.checkpoint_every) == 0 or gen + 1 == total or out_of_time
             ):
-                manager.save(gen + 1, ts, _meta(gen + 1), overwrite=True)
+                _save_checkpoint(manager, gen + 1, ts, _meta(gen + 1))
             if out_of_time:
                 break
     except KeyboardInterrupt:
@@ -335,6 +336,15 @@ def train(
         return policy
 
     return make_policy, ts.es_state.mean, history
+
+
+def _save_checkpoint(manager, generation, ts, meta) -> None:
+    """Save, but never let a failing write (full disk, storage error) kill the training:
+    the previous checkpoints stay valid and the error is reported on stderr."""
+    try:
+        manager.save(generation, ts, meta, overwrite=True)
+    except Exception as err:  # noqa: BLE001 - reported, training goes on
+        print(f"warning: checkpoint at generation {generation} failed: {err}", file=sys.stderr)
 
 
 def validate_config(cfg) -> None:
