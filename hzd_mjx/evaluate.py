@@ -305,7 +305,7 @@ def limit_cycle_metrics(rec: dict, dt: float, t_from: float) -> dict:
     per = {0: [], 1: []}
     for a, b in zip(starts[:-1], starts[1:], strict=True):
         st = int(stance[a])
-        q = np.asarray(roles_from_legs(jnp.asarray(rec["joint_pos"][a:b].T), st)).T
+        q = np.asarray(jax.vmap(roles_from_legs, in_axes=(0, None))(rec["joint_pos"][a:b], st))
         phase = np.linspace(0.0, 1.0, b - a)
         per[st].append(np.stack([np.interp(grid, phase, q[:, j]) for j in range(10)], axis=1))
     if not per[0] or not per[1]:

@@ -62,3 +62,29 @@ def test_cli_errors_and_summary(tmp_path, capsys):
         "push_backward_ge_45N": False,
     }
     json.dumps(acc)
+
+
+def test_limit_cycle_metrics_on_a_synthetic_symmetric_gait():
+    """A gait whose right-stance steps are the mirror of its left-stance steps scores 0."""
+    from hzd_mjx.cassie import constants as c
+
+    n_steps, per = 12, 10
+    t = np.arange(n_steps * per)
+    phase = (t % per) / per
+    stance = (t // per) % 2
+    leg_a = np.stack([0.1 * np.sin(np.pi * phase + k) for k in range(5)], axis=1)
+    leg_b = np.stack([0.1 * np.cos(np.pi * phase + k) for k in range(5)], axis=1)
+    left = np.where(stance[:, None] == 0, leg_a, leg_b)
+    right = np.where(stance[:, None] == 0, leg_b, leg_a) * c.MIRROR_SIGN
+    rec = {
+        "num_steps": t // per,
+        "stance": stance,
+        "joint_pos": np.concatenate([left, right], axis=1),
+        "joint_vel": np.zeros((len(t), 10)),
+        "fallen": np.zeros(len(t), bool),
+    }
+    m = ev.limit_cycle_metrics(rec, dt=0.02, t_from=0.0)
+    assert m["limit_cycle_symmetry_error"] < 1e-6
+    assert m["limit_cycle_spread_rad"] < 1e-6
+    rec["joint_pos"][:, 5:] += 0.05 * (stance[:, None] == 1)  # break the symmetry
+    assert ev.limit_cycle_metrics(rec, dt=0.02, t_from=0.0)["limit_cycle_symmetry_error"] > 0.01
