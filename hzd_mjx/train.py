@@ -22,6 +22,7 @@ from pathlib import Path
 
 import jax
 import ml_collections
+import numpy as np
 
 from hzd_mjx.cassie import env as env_lib
 from hzd_mjx.checkpoint import save_params_portable
@@ -150,17 +151,19 @@ def run(cfg: ml_collections.ConfigDict, run_dir: Path, resume: bool = False, qui
     from hzd_mjx import plots
     from hzd_mjx.run_logging import MetricsWriter, format_progress
 
+    primary = jax.process_index() == 0  # in multi-host runs only process 0 writes files
     run_dir.mkdir(parents=True, exist_ok=True)
     cfg_dict = cfg.to_dict()
-    (run_dir / "config.json").write_text(json.dumps(cfg_dict, indent=2))
+    if primary:
+        (run_dir / "config.json").write_text(json.dumps(cfg_dict, indent=2))
     environment = env_lib.CassieWalk(cfg.env)
     total = int(cfg.train.num_generations)
     writer = None
 
     def progress(gen: int, metrics: dict) -> None:
-        nonlocal writer
-        writer.write(gen, metrics)
-        if not quiet:
+        if writer is not None:
+            writer.write(gen, metrics)
+        if not quiet and primary:
             print(format_progress(gen, total, metrics), flush=True)
 
     history_start = []
@@ -171,7 +174,7 @@ def run(cfg: ml_collections.ConfigDict, run_dir: Path, resume: bool = False, qui
         step = manager.latest_step()
         if step is not None:
             history_start = manager.read_metadata(step).get("history", [])
-    writer = MetricsWriter(run_dir, history_start)
+    writer = MetricsWriter(run_dir, history_start) if primary else None
     if not quiet:
         print(
             f"hzd_mjx: {device_description()}, population {cfg.train.population_size}, "
@@ -190,12 +193,15 @@ def run(cfg: ml_collections.ConfigDict, run_dir: Path, resume: bool = False, qui
             full_config=_fingerprinted(cfg_dict),
         )
     finally:
-        writer.close()
+        if writer is not None:
+            writer.close()
     wall = time.perf_counter() - t0
     done = int(history[-1]["generation"]) if history else 0
+    if not primary:
+        return {"train_wall_time_s": wall, "generations": done}
     save_params_portable(
         run_dir / "params.npz",
-        jax.device_get(params),
+        np.asarray(params.addressable_data(0)),
         {"config": cfg_dict, "generation": done, "num_params": int(params.shape[0])},
     )
     plots.training_curve(history, run_dir / "training_curve.png")
@@ -203,6 +209,7 @@ def run(cfg: ml_collections.ConfigDict, run_dir: Path, resume: bool = False, qui
     summary = {
         "train_wall_time_s": last.get("training/walltime_s", wall),
         "train_device": device_description(),
+        "train_processes": jax.process_count(),
         "train_samples": last.get("training/env_steps", 0.0),
         "generations": done,
         "final_fitness_mean": last.get("es/fitness_mean"),
@@ -254,6 +261,14 @@ def make_parser() -> argparse.ArgumentParser:
         "--print-config", action="store_true", help="print the resolved config and exit"
     )
     parser.add_argument("--quiet", action="store_true", help="no per-generation progress lines")
+    parser.add_argument(
+        "--coordinator",
+        metavar="HOST:PORT",
+        help="multi-host training: address of process 0 (or $HZD_MJX_COORDINATOR); every host "
+        "runs the same command with its own --process-id",
+    )
+    parser.add_argument("--num-processes", type=int, help="multi-host: number of processes")
+    parser.add_argument("--process-id", type=int, help="multi-host: this process's index")
     return parser
 
 
@@ -267,6 +282,9 @@ def _flat_items(cfg, prefix=""):
 
 def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
+    from hzd_mjx.es.distributed import initialize_distributed
+
+    initialize_distributed(args.coordinator, args.num_processes, args.process_id)
     try:
         if args.resume is not None:
             cfg_path = args.resume / "config.json"

@@ -57,6 +57,7 @@ def default_config() -> ml_collections.ConfigDict:
     cfg.keep_checkpoints = 3
     cfg.chunk_size = 0  # 0: one vmap; >0: lax.map over chunks of this many members
     cfg.max_wall_time_s = 0.0  # >0: stop (checkpoint, outputs) once training took this long
+    cfg.num_devices = 0  # 0: shard the population over every device; n: the first n
     cfg.lock()
     return cfg
 
@@ -180,14 +181,7 @@ def make_generation_fn(env, spec: PolicySpec, strategy: OpenES, cfg) -> Callable
         out = batched(members, keys)
         fitness = out["return"].reshape(pop, episodes).mean(axis=1)
         es_state, es_metrics = strategy.tell(ts.es_state, noise, fitness)
-        metrics = {f"es/{k}": v for k, v in es_metrics.items()}
-        metrics["training/episode_length_ticks"] = jnp.mean(out["length"])
-        metrics["training/fall_rate"] = jnp.mean(out["fell"].astype(jnp.float32))
-        metrics["training/num_walking_steps"] = jnp.mean(out["num_steps"])
-        metrics["training/velocity_error_mps"] = jnp.mean(out["velocity_error_mps"])
-        term_means = jnp.mean(out["terms"], axis=0) / jnp.maximum(jnp.mean(out["length"]), 1.0)
-        for i, k in enumerate(REWARD_TERMS):
-            metrics[f"reward/{k}"] = term_means[i]
+        metrics = generation_metrics(es_metrics, out)
         new = ts.replace(
             es_state=es_state,
             key=key,
@@ -196,6 +190,19 @@ def make_generation_fn(env, spec: PolicySpec, strategy: OpenES, cfg) -> Callable
         return new, metrics
 
     return generation
+
+
+def generation_metrics(es_metrics: dict, out: dict) -> dict:
+    """Per-generation metrics from ES `tell` and the rollout summaries of every member."""
+    metrics = {f"es/{k}": v for k, v in es_metrics.items()}
+    metrics["training/episode_length_ticks"] = jnp.mean(out["length"])
+    metrics["training/fall_rate"] = jnp.mean(out["fell"].astype(jnp.float32))
+    metrics["training/num_walking_steps"] = jnp.mean(out["num_steps"])
+    metrics["training/velocity_error_mps"] = jnp.mean(out["velocity_error_mps"])
+    term_means = jnp.mean(out["terms"], axis=0) / jnp.maximum(jnp.mean(out["length"]), 1.0)
+    for i, k in enumerate(REWARD_TERMS):
+        metrics[f"reward/{k}"] = term_means[i]
+    return metrics
 
 
 def make_eval_fn(env, spec: PolicySpec, cfg) -> Callable:
@@ -271,7 +278,17 @@ def train(
             )
             history = list(meta.get("history", []))
 
-    generation_fn = jax.jit(make_generation_fn(environment, spec, strategy, cfg), donate_argnums=0)
+    devices = jax.devices()[: int(cfg.num_devices)] if int(cfg.num_devices) else jax.devices()
+    if len(devices) > 1:
+        from hzd_mjx.es.distributed import make_sharded_generation_fn, replicate
+
+        sharded = make_sharded_generation_fn(environment, spec, strategy, cfg, devices)
+        generation_fn = jax.jit(sharded, donate_argnums=0)
+        ts = replicate(ts, sharded.mesh)
+    else:
+        generation_fn = jax.jit(
+            make_generation_fn(environment, spec, strategy, cfg), donate_argnums=0
+        )
     eval_fn = jax.jit(make_eval_fn(environment, spec, cfg))
     start_gen = int(ts.generation)
     total = int(cfg.num_generations)
@@ -323,7 +340,7 @@ def train(
         # A generation interrupted mid-call has consumed (donated) `ts`; only a state that
         # is still alive is saved. Either way the previous checkpoint stays intact.
         if manager is not None and not ts.key.is_deleted() and int(ts.generation) > start_gen:
-            manager.save(int(ts.generation), ts, _meta(int(ts.generation)), overwrite=True)
+            _save_checkpoint(manager, int(ts.generation), ts, _meta(int(ts.generation)))
             manager.wait()
         raise
     if manager is not None:
@@ -338,11 +355,18 @@ def train(
     return make_policy, ts.es_state.mean, history
 
 
+def _host_copy(tree):
+    """Host (numpy) copy of a pytree; a replicated multi-host array gives its local replica."""
+    return jax.tree.map(lambda x: np.asarray(x.addressable_data(0)), tree)
+
+
 def _save_checkpoint(manager, generation, ts, meta) -> None:
-    """Save, but never let a failing write (full disk, storage error) kill the training:
-    the previous checkpoints stay valid and the error is reported on stderr."""
+    """Save (primary process only), but never let a failing write (full disk, storage error)
+    kill the training: the previous checkpoints stay valid and the error goes to stderr."""
+    if jax.process_index() != 0:
+        return
     try:
-        manager.save(generation, ts, meta, overwrite=True)
+        manager.save(generation, _host_copy(ts), meta, overwrite=True)
     except Exception as err:  # noqa: BLE001 - reported, training goes on
         print(f"warning: checkpoint at generation {generation} failed: {err}", file=sys.stderr)
 

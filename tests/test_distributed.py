@@ -1,0 +1,216 @@
+"""The sharded ES generation over 4 (forced host) CPU devices equals the single-device one.
+
+XLA's host device count is fixed when JAX initialises, so the comparison runs in a
+subprocess: this file, run as a script (``python tests/test_distributed.py``), builds the tiny
+config, runs 2 generations with `make_generation_fn` and 2 with `make_sharded_generation_fn`
+over 4 devices from the same TrainState, and prints the differences as JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+NUM_DEVICES = 4
+TINY = {
+    "train.population_size": 8,
+    "train.episode_length_ticks": 3,
+    "env.command.resample_times_s": (),
+}
+# Not bit-identical (see hzd_mjx/es/distributed.py): the gradient is one [H] @ [H, D] product
+# on one device and 4 partial products added by the psum on 4 (another summation order); XLA
+# fuses mean +- sigma * noise differently in the two programs (FMA or not); the vmapped rollout
+# is compiled for 8 members there and 2 here, and its kernels round differently. Measured:
+# returns ~1e-7 relative, means 3e-8 absolute after 2 generations (Adam steps are ~lr * sign(g),
+# so rounding in g stays at rounding size in the parameters).
+PARAM_ATOL = 1e-6
+METRIC_RTOL = 1e-5
+
+
+def _compare(ref: tuple, other: tuple) -> dict:
+    (ts_a, means_a, metrics_a), (ts_b, means_b, metrics_b) = ref, other
+    import numpy as np
+
+    def rel(a, b, keys):
+        return max(abs(a[k] - b[k]) / max(abs(a[k]), 1e-12) for k in keys)
+
+    fit = ("es/fitness_mean", "es/fitness_max", "es/fitness_min")
+    return {
+        "same_metric_keys": all(
+            set(a) == set(b) for a, b in zip(metrics_a, metrics_b, strict=True)
+        ),
+        "mean_abs_diff": [
+            float(np.max(np.abs(a - b))) for a, b in zip(means_a, means_b, strict=True)
+        ],
+        "mean_bitwise_equal": [
+            bool(np.array_equal(a, b)) for a, b in zip(means_a, means_b, strict=True)
+        ],
+        "metric_rel_diff": [rel(a, b, a) for a, b in zip(metrics_a, metrics_b, strict=True)],
+        "fitness_rel_diff": [rel(a, b, fit) for a, b in zip(metrics_a, metrics_b, strict=True)],
+        "differing_metrics": [
+            sorted(k for k in a if a[k] != b[k]) for a, b in zip(metrics_a, metrics_b, strict=True)
+        ],
+        "key_equal": bool(np.array_equal(np.asarray(ts_a.key), np.asarray(ts_b.key))),
+        "generation": [int(ts_a.generation), int(ts_b.generation)],
+    }
+
+
+def _check(num_generations: int = 2) -> dict:
+    """Runs in the subprocess (XLA_FLAGS already forces NUM_DEVICES host devices)."""
+    import jax
+    import numpy as np
+
+    cache = os.environ.get("HZD_MJX_JAX_CACHE", os.path.expanduser("~/.cache/hzd_mjx/jax"))
+    jax.config.update("jax_compilation_cache_dir", cache)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+    from hzd_mjx import train as cli
+    from hzd_mjx.cassie.env import CassieWalk
+    from hzd_mjx.es import distributed as dist
+    from hzd_mjx.es import train as es_train
+
+    cfg = cli.build_config("small", [])
+    cli.apply_overrides(cfg, TINY)
+    env = CassieWalk(cfg.env)
+    spec, theta0 = es_train.make_policy_spec(env, jax.random.PRNGKey(int(cfg.train.seed)))
+    strategy = es_train.make_strategy(cfg.train)
+    ts0 = es_train.init_train_state(jax.random.PRNGKey(1), theta0, strategy)
+    result: dict = {"num_devices": len(jax.devices())}
+
+    try:
+        bad = cfg.train.copy_and_resolve_references()
+        bad.population_size = 6
+        dist.make_sharded_generation_fn(env, spec, es_train.make_strategy(bad), bad)
+        result["value_error"] = None
+    except ValueError as e:
+        result["value_error"] = str(e)
+
+    def run(compiled, ts):
+        means, metrics = [], []
+        for _ in range(num_generations):
+            ts, m = compiled(ts)
+            means.append(np.asarray(ts.es_state.mean))
+            metrics.append({k: float(np.asarray(v)) for k, v in m.items()})
+        return ts, means, metrics
+
+    single = jax.jit(es_train.make_generation_fn(env, spec, strategy, cfg.train))
+    ref = run(single.lower(ts0).compile(), ts0)
+
+    for n in (NUM_DEVICES, 1):
+        gen = dist.make_sharded_generation_fn(
+            env, spec, strategy, cfg.train, devices=jax.devices()[:n]
+        )
+        ts_in = dist.replicate(ts0, gen.mesh)
+        compiled = jax.jit(gen).lower(ts_in).compile()
+        out = run(compiled, ts_in)
+        hlo = compiled.as_text()
+        result[f"devices_{n}"] = {
+            "mesh_devices": int(gen.mesh.devices.size),
+            "output_devices": len(out[0].es_state.mean.sharding.device_set),
+            "hlo_has_all_gather": "all-gather" in hlo,
+            "hlo_has_all_reduce": "all-reduce" in hlo,
+            **_compare(ref, out),
+        }
+    # The trainer itself picks the sharded path when it sees several devices, and its
+    # checkpoints (host copies of the replicated state) restore.
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        train_cfg = cfg.train.copy_and_resolve_references()
+        train_cfg.num_generations = 1
+        _, params, history = es_train.train(env, train_cfg, run_dir=tmp)
+        result["train_sharded"] = {
+            "params_devices": len(params.sharding.device_set),
+            "finite": bool(np.all(np.isfinite(np.asarray(params)))),
+            "generations": len(history),
+            "checkpoints": sorted(os.listdir(os.path.join(tmp, "checkpoints"))),
+        }
+    return result
+
+
+@pytest.fixture(scope="module")
+def check_result():
+    env = dict(os.environ)
+    env["XLA_FLAGS"] = (
+        env.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={NUM_DEVICES}"
+    ).strip()
+    env["JAX_PLATFORMS"] = "cpu"
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    proc = subprocess.run(
+        [sys.executable, str(Path(__file__).resolve())],
+        env=env,
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=540,
+    )
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def _assert_close(r: dict) -> None:
+    assert r["same_metric_keys"] and r["key_equal"] and r["generation"] == [2, 2], r
+    assert max(r["mean_abs_diff"]) <= PARAM_ATOL, r
+    assert max(r["metric_rel_diff"]) <= METRIC_RTOL, r
+
+
+@pytest.mark.timeout(600)
+def test_sharded_generation_over_4_devices_matches_single_device(check_result):
+    assert check_result["num_devices"] == NUM_DEVICES
+    r = check_result[f"devices_{NUM_DEVICES}"]
+    assert r["mesh_devices"] == NUM_DEVICES and r["output_devices"] == NUM_DEVICES
+    # The population really is split: the program gathers fitness and all-reduces the gradient.
+    assert r["hlo_has_all_gather"] and r["hlo_has_all_reduce"]
+    _assert_close(r)
+
+
+@pytest.mark.timeout(600)
+def test_sharded_generation_on_1_device_matches_single_device(check_result):
+    r = check_result["devices_1"]
+    assert r["mesh_devices"] == 1 and r["output_devices"] == 1
+    _assert_close(r)
+
+
+@pytest.mark.timeout(600)
+def test_population_not_divisible_by_twice_the_devices(check_result):
+    from hzd_mjx.es import distributed as dist
+
+    msg = check_result["value_error"]
+    assert msg is not None and "6" in msg and "4 devices" in msg
+    with pytest.raises(ValueError, match=r"population_size 10 .*\(2 devices"):
+        dist.check_population(10, 2)
+    assert dist.check_population(16, 4) == 2
+
+
+def test_member_layout_covers_the_population_once():
+    from hzd_mjx.es import distributed as dist
+
+    members = [dist.device_member_indices(d, 16, 4) for d in range(4)]
+    assert members[1].tolist() == [2, 3, 10, 11]
+    assert sorted(i for m in members for i in m.tolist()) == list(range(16))
+
+
+def test_initialize_distributed_is_a_noop_without_settings(monkeypatch):
+    from hzd_mjx.es import distributed as dist
+
+    for name in (dist.ENV_COORDINATOR, dist.ENV_NUM_PROCESSES, dist.ENV_PROCESS_ID):
+        monkeypatch.delenv(name, raising=False)
+    assert dist.initialize_distributed() is False
+    assert dist.is_primary_process()
+
+
+if __name__ == "__main__":
+    print(json.dumps(_check()), flush=True)
+
+
+def test_trainer_shards_over_all_devices_and_checkpoints(check_result):
+    r = check_result["train_sharded"]
+    assert r["params_devices"] == NUM_DEVICES
+    assert r["finite"] and r["generations"] == 1
+    assert r["checkpoints"] == ["1"]
