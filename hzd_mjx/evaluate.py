@@ -137,10 +137,20 @@ def _fell(qpos, rpy, term) -> bool:
 
 def run_mjx(policy: _Policy, commands: np.ndarray, forces: np.ndarray) -> dict:
     """Batched MJX episodes. commands [B, T, 2] and forces [B, T, 3] per control tick."""
-    if getattr(policy, "_mjx_batch", None) is None:
-        policy._mjx_batch = jax.jit(jax.vmap(_mjx_episode_fn(policy)))
-    out = policy._mjx_batch(jnp.asarray(commands), jnp.asarray(forces))
-    return jax.tree.map(np.asarray, out)
+    batch = commands.shape[0]
+    # On CPU, batches above 48 deadlock XLA's batched Cholesky (see hzd_mjx.es.train):
+    # pad to a multiple of 32 and evaluate as a lax.map over chunks of 32.
+    chunk = 32 if jax.default_backend() == "cpu" and batch > 32 else 0
+    padded = -(-batch // chunk) * chunk if chunk else batch
+    if padded != batch:
+        pad = padded - batch
+        commands = np.concatenate([commands, np.repeat(commands[-1:], pad, 0)])
+        forces = np.concatenate([forces, np.repeat(forces[-1:], pad, 0)])
+    cache = policy.__dict__.setdefault("_mjx_batch", {})
+    if (chunk, padded) not in cache:
+        cache[(chunk, padded)] = jax.jit(es_train._batched(_mjx_episode_fn(policy), chunk, padded))
+    out = cache[(chunk, padded)](jnp.asarray(commands), jnp.asarray(forces))
+    return jax.tree.map(lambda x: np.asarray(x)[:batch], out)
 
 
 def _mjx_episode_fn(policy: _Policy):
