@@ -50,6 +50,7 @@ PRESETS: dict[str, dict] = {
         "train.eval_episode_length_ticks": 500,
         "train.checkpoint_every": 10,
         "env.command.resample_times_s": (2.0,),
+        "train.domain_randomization": True,
     },
 }
 DEFAULT_PRESET = "small"

@@ -111,3 +111,19 @@ def test_chunked_population_equals_plain_vmap():
     np.testing.assert_allclose(np.asarray(plain["y"]), np.asarray(chunked["y"]), rtol=1e-6)
     with pytest.raises(ValueError, match="multiple of chunk_size"):
         es_train._batched(f, 5, 16)
+
+
+def test_domain_randomization_changes_rollouts_and_stays_finite(env):
+    cfg = _tiny_config(1)
+    spec, theta0 = es_train.make_policy_spec(env, jax.random.PRNGKey(0))
+    strategy = es_train.make_strategy(cfg.train)
+    ts = es_train.init_train_state(jax.random.PRNGKey(1), theta0, strategy)
+    fitness = {}
+    for flag in (False, True):
+        train_cfg = cfg.train.copy_and_resolve_references()
+        train_cfg.domain_randomization = flag
+        rollout = jax.jit(es_train.make_rollout_fn(env, spec, 5, flag))
+        out = rollout(ts.es_state.mean, jax.random.PRNGKey(3))
+        fitness[flag] = float(out["return"])
+        assert np.isfinite(fitness[flag])
+    assert fitness[True] != fitness[False]

@@ -26,6 +26,59 @@ def default_config() -> ml_collections.ConfigDict:
     return cfg
 
 
+RANDOMIZED_FIELDS = ("geom_friction", "body_mass", "body_inertia", "dof_damping", "jnt_stiffness")
+
+
+def _check(cfg) -> None:
+    for name in ("friction_range", "mass_scale_range", "damping_scale_range", "spring_scale_range"):
+        lo, hi = getattr(cfg, name)
+        if not 0 <= lo <= hi:
+            raise ValueError(f"{name} must satisfy 0 <= low <= high, got {(lo, hi)}")
+
+
+def randomized_fields(
+    model: mjx.Model,
+    key: jax.Array,
+    config: ml_collections.ConfigDict | None = None,
+    foot_geom_ids: np.ndarray | None = None,
+) -> dict:
+    """One random draw of the randomised model fields, {name: array} (`RANDOMIZED_FIELDS`);
+    apply with ``model.tree_replace(fields)``. Pure and jittable in ``key``."""
+    cfg = default_config() if config is None else config
+    _check(cfg)
+    if foot_geom_ids is None:
+        foot_geom_ids = np.arange(model.ngeom)[np.asarray(model.geom_contype) > 0]
+    # jnt_stiffness is per joint: find the spring joints by their qpos addresses.
+    jnt_qposadr = np.asarray(model.jnt_qposadr)
+    spring_joints = np.array([int(np.where(jnt_qposadr == a)[0][0]) for a in c.SPRING_QPOS_IDX])
+    k_f, k_m, k_d, k_s = jax.random.split(key, 4)
+    friction = model.geom_friction.at[foot_geom_ids, 0].set(
+        jax.random.uniform(k_f, (), minval=cfg.friction_range[0], maxval=cfg.friction_range[1])
+    )
+    mass_scale = jax.random.uniform(
+        k_m, model.body_mass.shape, minval=cfg.mass_scale_range[0], maxval=cfg.mass_scale_range[1]
+    )
+    damping = model.dof_damping * jax.random.uniform(
+        k_d,
+        model.dof_damping.shape,
+        minval=cfg.damping_scale_range[0],
+        maxval=cfg.damping_scale_range[1],
+    )
+    scale = jax.random.uniform(
+        k_s,
+        (len(spring_joints),),
+        minval=cfg.spring_scale_range[0],
+        maxval=cfg.spring_scale_range[1],
+    )
+    return {
+        "geom_friction": friction,
+        "body_mass": model.body_mass * mass_scale,
+        "body_inertia": model.body_inertia * mass_scale[:, None],  # same density change
+        "dof_damping": damping,
+        "jnt_stiffness": model.jnt_stiffness.at[spring_joints].multiply(scale),
+    }
+
+
 def randomize_model(
     model: mjx.Model,
     rng: jax.Array,
@@ -37,63 +90,8 @@ def randomize_model(
     Returns the batched model (randomised leaves get a leading axis B) and a pytree of
     the same structure whose leaves are 0 for batched leaves and None otherwise.
     """
-    cfg = default_config() if config is None else config
-    for name in ("friction_range", "mass_scale_range", "damping_scale_range", "spring_scale_range"):
-        lo, hi = getattr(cfg, name)
-        if not 0 <= lo <= hi:
-            raise ValueError(f"{name} must satisfy 0 <= low <= high, got {(lo, hi)}")
-    if foot_geom_ids is None:
-        foot_geom_ids = np.arange(model.ngeom)[np.asarray(model.geom_contype) > 0]
-    # jnt_stiffness is per joint: find the spring joints by their qpos addresses.
-    jnt_qposadr = np.asarray(model.jnt_qposadr)
-    spring_joints = np.array([int(np.where(jnt_qposadr == a)[0][0]) for a in c.SPRING_QPOS_IDX])
-
-    def one(key):
-        k_f, k_m, k_d, k_s = jax.random.split(key, 4)
-        friction = model.geom_friction.at[foot_geom_ids, 0].set(
-            jax.random.uniform(k_f, (), minval=cfg.friction_range[0], maxval=cfg.friction_range[1])
-        )
-        mass_scale = jax.random.uniform(
-            k_m,
-            model.body_mass.shape,
-            minval=cfg.mass_scale_range[0],
-            maxval=cfg.mass_scale_range[1],
-        )
-        mass = model.body_mass * mass_scale
-        inertia = model.body_inertia * mass_scale[:, None]  # same density change
-        damping = model.dof_damping * jax.random.uniform(
-            k_d,
-            model.dof_damping.shape,
-            minval=cfg.damping_scale_range[0],
-            maxval=cfg.damping_scale_range[1],
-        )
-        scale = jax.random.uniform(
-            k_s,
-            (len(spring_joints),),
-            minval=cfg.spring_scale_range[0],
-            maxval=cfg.spring_scale_range[1],
-        )
-        stiffness = model.jnt_stiffness.at[spring_joints].multiply(scale)
-        return friction, mass, inertia, damping, stiffness
-
-    friction, mass, inertia, damping, stiffness = jax.vmap(one)(rng)
-    batched = model.tree_replace(
-        {
-            "geom_friction": friction,
-            "body_mass": mass,
-            "body_inertia": inertia,
-            "dof_damping": damping,
-            "jnt_stiffness": stiffness,
-        }
-    )
+    fields = jax.vmap(lambda k: randomized_fields(model, k, config, foot_geom_ids))(rng)
+    batched = model.tree_replace(fields)
     in_axes = jax.tree.map(lambda _: None, model)
-    in_axes = in_axes.tree_replace(
-        {
-            "geom_friction": 0,
-            "body_mass": 0,
-            "body_inertia": 0,
-            "dof_damping": 0,
-            "jnt_stiffness": 0,
-        }
-    )
+    in_axes = in_axes.tree_replace({name: 0 for name in RANDOMIZED_FIELDS})
     return batched, in_axes

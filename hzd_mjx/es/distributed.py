@@ -202,7 +202,9 @@ def make_sharded_generation_fn(
             f"(population {pop} x {episodes} episodes / {n} devices)"
         )
     es_cfg = strategy.config
-    rollout = make_rollout_fn(env, spec, int(cfg.episode_length_ticks))
+    rollout = make_rollout_fn(
+        env, spec, int(cfg.episode_length_ticks), bool(cfg.domain_randomization)
+    )
     batched = _batched(rollout, chunk, local_runs)
 
     def local_generation(ts: TrainState):

@@ -34,6 +34,7 @@ from flax import struct
 
 from hzd_mjx import policy as pol
 from hzd_mjx.cassie.env import REWARD_TERMS
+from hzd_mjx.cassie.randomize import randomized_fields
 from hzd_mjx.checkpoint import CheckpointError, CheckpointManager, config_fingerprint
 from hzd_mjx.es.strategy import ESConfig, ESState, OpenES
 
@@ -58,6 +59,7 @@ def default_config() -> ml_collections.ConfigDict:
     cfg.chunk_size = 0  # 0: one vmap; >0: lax.map over chunks of this many members
     cfg.max_wall_time_s = 0.0  # >0: stop (checkpoint, outputs) once training took this long
     cfg.num_devices = 0  # 0: shard the population over every device; n: the first n
+    cfg.domain_randomization = False  # draw friction/masses/damping/springs per episode
     cfg.lock()
     return cfg
 
@@ -94,18 +96,28 @@ def make_policy_spec(env, key: jax.Array) -> tuple[PolicySpec, jax.Array]:
     return spec, flat
 
 
-def make_rollout_fn(env, spec: PolicySpec, episode_length: int) -> Callable:
-    """rollout(flat_params [D], key) -> dict of per-episode sums (return, length, terms)."""
+def make_rollout_fn(
+    env, spec: PolicySpec, episode_length: int, domain_randomization: bool = False
+) -> Callable:
+    """rollout(flat_params [D], key) -> dict of per-episode sums (return, length, terms).
+
+    With `domain_randomization` the episode's model (friction, masses, damping, springs;
+    `cassie.randomize`) is drawn from the episode key, so members that share episode keys
+    (common random numbers) also share the randomised model.
+    """
 
     def rollout(flat_params, key, command=None):
-        state = env.reset_with_model(env.mjx_model, key, command)
+        model = env.mjx_model
+        if domain_randomization:
+            model = model.tree_replace(randomized_fields(model, jax.random.fold_in(key, 1)))
+        state = env.reset_with_model(model, key, command)
 
         def tick(carry, _):
             state, alive, ret, length, terms = carry
             action = spec.apply(flat_params, state.obs)
             if env.config.action_range == "symmetric":
                 action = 2.0 * action - 1.0
-            state = env.step(state, action)
+            state = env.step_with_model(model, state, action)
             reward = jnp.where(alive, state.reward, 0.0)
             step_terms = jnp.stack([state.metrics[f"reward/{k}"] for k in REWARD_TERMS])
             terms = terms + jnp.where(alive, step_terms, 0.0)
@@ -167,7 +179,9 @@ def make_generation_fn(env, spec: PolicySpec, strategy: OpenES, cfg) -> Callable
     """generation(train_state) -> (train_state, metrics); jit it once."""
     pop = int(cfg.population_size)
     episodes = int(cfg.episodes_per_member)
-    rollout = make_rollout_fn(env, spec, int(cfg.episode_length_ticks))
+    rollout = make_rollout_fn(
+        env, spec, int(cfg.episode_length_ticks), bool(cfg.domain_randomization)
+    )
     batched = _batched(rollout, int(cfg.chunk_size), pop * episodes)
 
     def generation(ts: TrainState):
