@@ -99,15 +99,9 @@ class _Policy:
     def __init__(self, run_dir: Path | None, params: np.ndarray | None = None):
         cfg = default_config()
         if run_dir is not None and (run_dir / "config.json").is_file():
-            import ml_collections
+            from hzd_mjx.train import load_run_config
 
-            from hzd_mjx.train import _flat_items, apply_overrides
-            from hzd_mjx.train import default_config as run_default
-
-            full = run_default()
-            stored = json.loads((run_dir / "config.json").read_text())
-            apply_overrides(full, dict(_flat_items(ml_collections.ConfigDict(stored))))
-            cfg = full.env
+            cfg = load_run_config(run_dir).env
         self.env = CassieWalk(cfg)
         self.spec, theta0 = es_train.make_policy_spec(self.env, jax.random.PRNGKey(0))
         if params is None:
@@ -399,11 +393,6 @@ def plot_push(t, vel, force, path, title):
 
 
 # ---------------------------------------------------------------------------- driver
-def _schedule(pairs, seconds, dt):
-    n = int(round(seconds / dt))
-    return np.tile(np.asarray(pairs, np.float32)[None], (n, 1)) if np.ndim(pairs) == 1 else None
-
-
 def _constant(cmd, seconds, dt):
     return np.tile(np.asarray(cmd, np.float32)[None], (int(round(seconds / dt)), 1))
 

@@ -273,6 +273,17 @@ def make_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def load_run_config(run_dir: Path) -> ml_collections.ConfigDict:
+    """The resolved config of a run directory (its config.json over today's defaults)."""
+    path = Path(run_dir) / "config.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} not found (is {run_dir} a run directory?)")
+    cfg = default_config()
+    stored = json.loads(path.read_text())
+    apply_overrides(cfg, dict(_flat_items(ml_collections.ConfigDict(stored))))
+    return cfg
+
+
 def _flat_items(cfg, prefix=""):
     for k, v in cfg.items():
         if isinstance(v, ml_collections.ConfigDict):
@@ -288,14 +299,7 @@ def main(argv: list[str] | None = None) -> int:
     initialize_distributed(args.coordinator, args.num_processes, args.process_id)
     try:
         if args.resume is not None:
-            cfg_path = args.resume / "config.json"
-            if not cfg_path.is_file():
-                raise FileNotFoundError(
-                    f"--resume: {cfg_path} not found (is {args.resume} a run directory?)"
-                )
-            cfg = default_config()
-            stored = json.loads(cfg_path.read_text())
-            apply_overrides(cfg, dict(_flat_items(ml_collections.ConfigDict(stored))))
+            cfg = load_run_config(args.resume)
             sets = parse_sets(args.sets)
             bad = sorted(set(sets) - set(RESUMABLE_KEYS))
             if bad:

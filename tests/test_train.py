@@ -71,16 +71,9 @@ def test_resume_rejects_other_config_and_missing_checkpoint(tmp_path, capsys):
     stored["train"]["sigma"] = 0.5
     (tmp_path / "run" / "config.json").write_text(json.dumps(stored))
     with pytest.raises(CheckpointError, match="sigma"):
-        cli.run(_load(tmp_path / "run"), tmp_path / "run", resume=True, quiet=True)
+        cli.run(cli.load_run_config(tmp_path / "run"), tmp_path / "run", resume=True, quiet=True)
     assert cli.main(["--resume", str(tmp_path / "nothing")]) == 2
     assert "not found" in capsys.readouterr().err
-
-
-def _load(run_dir):
-    cfg = cli.default_config()
-    stored = json.loads((run_dir / "config.json").read_text())
-    cli.apply_overrides(cfg, dict(cli._flat_items(__import__("ml_collections").ConfigDict(stored))))
-    return cfg
 
 
 def test_cli_rejects_unknown_keys_and_bad_values(capsys):

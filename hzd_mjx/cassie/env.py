@@ -120,7 +120,7 @@ def output_scaling_from_config(policy_cfg, bezier_degree: int) -> pol.OutputScal
     )
 
 
-def _check_range(name, lo_hi, bound=None):
+def _check_range(name, lo_hi):
     lo, hi = (float(v) for v in lo_hi)
     if not lo <= hi:
         raise ValueError(f"{name} must be (low, high) with low <= high, got {tuple(lo_hi)}")

@@ -9,7 +9,6 @@ from mujoco import mjx
 from hzd_mjx.cassie import constants as c
 
 VARIANTS = {"mjx": c.MJX_MODEL_XML, "full": c.FULL_MODEL_XML}
-PELVIS_JOINTS_FIXED_BASE_NOTE = "fixed_base=True removes the pelvis slide and ball joints"
 
 
 class ModelFileError(ValueError):
@@ -90,11 +89,3 @@ def load_mjx_model(variant: str = "mjx", **kwargs) -> tuple[mujoco.MjModel, mjx.
     """(MuJoCo model, MJX model on the default JAX device)."""
     mj_model = load_mj_model(variant, **kwargs)
     return mj_model, mjx.put_model(mj_model)
-
-
-def foot_geom_ids(model: mujoco.MjModel) -> np.ndarray:
-    return np.array([model.geom(n).id for n in c.FOOT_GEOMS])
-
-
-def site_id(model: mujoco.MjModel, name: str) -> int:
-    return model.site(name).id
