@@ -521,7 +521,7 @@ def render_video(policy: _Policy, out_dir: Path, seconds: float = 6.0) -> str:
 
     sim = _CMujoco(policy)
     frames = []
-    renderer = mujoco.Renderer(sim.model, 360, 640)
+    renderer = mujoco.Renderer(sim.model, 240, 320)
     every = max(1, int(round((1 / 30) / policy.env.dt)))
     counter = {"i": 0}
 
@@ -536,12 +536,14 @@ def render_video(policy: _Policy, out_dir: Path, seconds: float = 6.0) -> str:
         np.zeros((int(seconds / policy.env.dt), 3)),
         frames=grab,
     )
+    renderer.close()
     path = out_dir / "walk.mp4"
     try:
-        imageio.mimsave(path, frames, fps=30)
+        imageio.mimsave(path, frames, fps=1.0 / (every * policy.env.dt))
     except Exception:  # noqa: BLE001 - no ffmpeg backend: fall back to GIF
+        path.unlink(missing_ok=True)
         path = out_dir / "walk.gif"
-        imageio.mimsave(path, frames, duration=1 / 30)
+        imageio.mimsave(path, frames[::2], duration=2 * every * policy.env.dt, loop=0)
     return str(path)
 
 
@@ -560,7 +562,10 @@ def main(argv=None) -> int:
         help="evaluate the untrained nominal gait (writes into run_dir)",
     )
     parser.add_argument(
-        "--video", action="store_true", help="render walk.mp4 (needs an OpenGL backend)"
+        "--video",
+        action="store_true",
+        help="render walk.mp4 or walk.gif (needs an OpenGL backend: MUJOCO_GL=egl on a GPU, "
+        "MUJOCO_GL=osmesa with libosmesa6 on a CPU)",
     )
     args = parser.parse_args(argv)
     run_dir = args.run_dir
