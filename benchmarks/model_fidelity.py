@@ -1,6 +1,6 @@
 """Choose the MJX training model's timestep by measurement (C MuJoCo, CPU).
 
-    python benchmarks/model_fidelity.py [--timesteps 0.0005 0.001 0.002 0.003 0.004]
+    python -m benchmarks.model_fidelity [--timesteps 0.0005 0.001 0.002 0.003 0.004]
 
 For each timestep of the feet-only training model this reports:
 - loop error: the largest `connect` equality violation (m) during (a) a 1 s joint PD
@@ -17,13 +17,13 @@ Writes benchmarks/results/model_fidelity.json and prints a Markdown table.
 import argparse
 import json
 import platform
-import time
 from datetime import date
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
+from benchmarks.physics_sps import c_mujoco_steps_per_second
 from hzd_mjx.cassie import constants as c
 from hzd_mjx.cassie.model import load_mj_model
 
@@ -112,16 +112,6 @@ def replay(model, seconds: float) -> np.ndarray:
     return np.array(out)
 
 
-def steps_per_second(model, seconds: float = 1.0) -> float:
-    data = mujoco.MjData(model)
-    mujoco.mj_resetDataKeyframe(model, data, 0)
-    n = int(round(seconds / model.opt.timestep))
-    start = time.perf_counter()
-    for _ in range(n):
-        mujoco.mj_step(model, data)
-    return n / (time.perf_counter() - start)
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -153,7 +143,7 @@ def main() -> None:
             "full_model_agreement_max_rad": float(np.abs(diff).max())
             if np.all(np.isfinite(diff))
             else float("inf"),
-            "c_mujoco_steps_per_s": steps_per_second(free),
+            "c_mujoco_steps_per_s": c_mujoco_steps_per_second(free, 1.0),
         }
         row["sim_seconds_per_wall_second"] = row["c_mujoco_steps_per_s"] * dt
         rows.append(row)
@@ -165,7 +155,7 @@ def main() -> None:
         "full_model": {
             "timestep_s": full_free.opt.timestep,
             "standing_pd_hold_0p5s": pd_hold(full_free, 0.5),
-            "c_mujoco_steps_per_s": steps_per_second(full_free),
+            "c_mujoco_steps_per_s": c_mujoco_steps_per_second(full_free, 1.0),
         },
         "mjx_model": rows,
     }

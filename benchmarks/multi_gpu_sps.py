@@ -1,7 +1,7 @@
 """Throughput of the sharded ES generation on 1, 2, 4, ... devices, and its scaling efficiency.
 
-    python benchmarks/multi_gpu_sps.py --devices 1 2 4 8 --population 4096 --ticks 50
-    python benchmarks/multi_gpu_sps.py --devices 1 2 4 8 --population 1024 --weak
+    python -m benchmarks.multi_gpu_sps --devices 1 2 4 8 --population 4096 --ticks 50
+    python -m benchmarks.multi_gpu_sps --devices 1 2 4 8 --population 1024 --weak
 
 For each device count n (the first n of `jax.devices()`), one jitted
 `make_sharded_generation_fn` generation (noise of the own pairs, rollouts of the own members,
@@ -15,7 +15,7 @@ sps_n / (n * sps_1), 1.0 = perfect.
 CPU smoke check with forced host devices (tiny sizes, nothing written):
 
     XLA_FLAGS=--xla_force_host_platform_device_count=4 JAX_PLATFORMS=cpu PYTHONPATH=. \\
-      python benchmarks/multi_gpu_sps.py --devices 1 2 4 --population 8 --ticks 2 --no-write
+      python -m benchmarks.multi_gpu_sps --devices 1 2 4 --population 8 --ticks 2 --no-write
 """
 
 import argparse

@@ -1,6 +1,6 @@
 """Raw MJX physics throughput of the training model, and C MuJoCo on one CPU core.
 
-    python benchmarks/physics_sps.py --batch-sizes 1024 4096 16384
+    python -m benchmarks.physics_sps --batch-sizes 1024 4096 16384
 
 Each batch runs `jit(vmap(scan(mjx.step)))` for `--steps` physics steps from the home
 pose (small random joint offsets, zero torque). Reports physics steps/s and simulated
@@ -55,15 +55,20 @@ def raw_mjx_sps(mj_model, batch: int, steps: int) -> dict:
     }
 
 
-def c_mujoco_sps(variant: str, seconds: float = 2.0) -> dict:
-    model = load_mj_model(variant)
+def c_mujoco_steps_per_second(model: mujoco.MjModel, seconds: float = 2.0) -> float:
+    """mj_step calls per wall second of one robot from `home` on this CPU core."""
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, 0)
     n = int(round(seconds / model.opt.timestep))
     t0 = time.perf_counter()
     for _ in range(n):
         mujoco.mj_step(model, data)
-    sps = n / (time.perf_counter() - t0)
+    return n / (time.perf_counter() - t0)
+
+
+def c_mujoco_sps(variant: str, seconds: float = 2.0) -> dict:
+    model = load_mj_model(variant)
+    sps = c_mujoco_steps_per_second(model, seconds)
     return {
         "model": variant,
         "timestep_s": model.opt.timestep,

@@ -1,6 +1,6 @@
 """Throughput of a whole ES generation against raw MJX physics at the same batch.
 
-    python benchmarks/train_sps.py --populations 256 1024 4096 --ticks 50
+    python -m benchmarks.train_sps --populations 256 1024 4096 --ticks 50
 
 For each population P, in the same process: (1) raw `mjx.step` of the training model at
 batch P for as many physics steps as one episode has; (2) one jitted ES generation
