@@ -47,6 +47,7 @@ from hzd_mjx.cassie.env import CassieWalk, default_config
 from hzd_mjx.cassie.model import load_mj_model
 from hzd_mjx.checkpoint import load_params_portable
 from hzd_mjx.es import train as es_train
+from hzd_mjx.plots import plot_limit_cycle, plot_push, plot_tracking
 from hzd_mjx.walking_controller import make_walking_controller
 
 ENGINES = ("mjx", "mujoco_full")
@@ -328,71 +329,6 @@ def largest_survived(magnitudes, fell) -> float:
     return best
 
 
-# ------------------------------------------------------------------------------ plots
-def _plots():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def plot_tracking(t, cmd, vel, path, title):
-    plt = _plots()
-    fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
-    for i, name in enumerate(("$v_x$", "$v_y$")):
-        axes[i].plot(t, vel[:, i], label=f"actual {name} (filtered)")
-        axes[i].plot(t, cmd[:, i], "k--", label=f"desired {name}")
-        axes[i].set_ylabel("m/s")
-        axes[i].legend(loc="upper right")
-        axes[i].grid(alpha=0.3)
-    axes[1].set_xlabel("time (s)")
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def plot_limit_cycle(rec, dt, t_from, path, title):
-    plt = _plots()
-    k = int(t_from / dt)
-    joints = [("hip roll", 0), ("hip pitch", 2), ("knee", 3)]
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.8))
-    for ax, (name, j) in zip(axes, joints, strict=True):
-        ql, qr = rec["joint_pos"][k:, j], rec["joint_pos"][k:, j + 5] * c.MIRROR_SIGN[j]
-        dl, dr = rec["joint_vel"][k:, j], rec["joint_vel"][k:, j + 5] * c.MIRROR_SIGN[j]
-        ax.plot(ql, dl, label="left")
-        ax.plot(qr, dr, label="right (mirrored)", alpha=0.8)
-        ax.set_xlabel(f"{name} q (rad)")
-        ax.set_ylabel("dq/dt (rad/s)")
-        ax.grid(alpha=0.3)
-    axes[0].legend()
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def plot_push(t, vel, force, path, title):
-    plt = _plots()
-    fig, ax = plt.subplots(figsize=(9, 3.8))
-    ax.plot(t, vel[:, 0], label="$v_x$ (filtered)")
-    ax.plot(t, vel[:, 1], label="$v_y$ (filtered)")
-    on = np.abs(force[:, 0]) > 0
-    if on.any():
-        ax.axvspan(t[on][0], t[on][-1], color="red", alpha=0.15, label="push")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("m/s")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-# ---------------------------------------------------------------------------- driver
 def _constant(cmd, seconds, dt):
     return np.tile(np.asarray(cmd, np.float32)[None], (int(round(seconds / dt)), 1))
 

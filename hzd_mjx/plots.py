@@ -1,11 +1,21 @@
-"""Matplotlib figures of training runs (Agg backend: works without a display)."""
+"""Matplotlib figures of training runs and evaluations (Agg backend: no display needed)."""
 
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+
+from hzd_mjx.cassie.constants import MIRROR_SIGN  # noqa: E402
+
+
+def _save(fig, path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
 
 
 def training_curve(history: list[dict], path: str | Path) -> Path:
@@ -35,7 +45,52 @@ def training_curve(history: list[dict], path: str | Path) -> Path:
     ax.grid(alpha=0.3)
     wall = history[-1].get("training/walltime_s", 0.0) if history else 0.0
     fig.suptitle(f"hzd_mjx ES training ({len(history)} generations, {wall:.0f} s)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
+
+
+def plot_tracking(t, cmd, vel, path, title):
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
+    for i, name in enumerate(("$v_x$", "$v_y$")):
+        axes[i].plot(t, vel[:, i], label=f"actual {name} (filtered)")
+        axes[i].plot(t, cmd[:, i], "k--", label=f"desired {name}")
+        axes[i].set_ylabel("m/s")
+        axes[i].legend(loc="upper right")
+        axes[i].grid(alpha=0.3)
+    axes[1].set_xlabel("time (s)")
+    fig.suptitle(title)
+    _save(fig, path)
+
+
+def plot_limit_cycle(rec, dt, t_from, path, title):
+    k = int(t_from / dt)
+    joints = [("hip roll", 0), ("hip pitch", 2), ("knee", 3)]
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.8))
+    for ax, (name, j) in zip(axes, joints, strict=True):
+        ql, qr = rec["joint_pos"][k:, j], rec["joint_pos"][k:, j + 5] * MIRROR_SIGN[j]
+        dl, dr = rec["joint_vel"][k:, j], rec["joint_vel"][k:, j + 5] * MIRROR_SIGN[j]
+        ax.plot(ql, dl, label="left")
+        ax.plot(qr, dr, label="right (mirrored)", alpha=0.8)
+        ax.set_xlabel(f"{name} q (rad)")
+        ax.set_ylabel("dq/dt (rad/s)")
+        ax.grid(alpha=0.3)
+    axes[0].legend()
+    fig.suptitle(title)
+    _save(fig, path)
+
+
+def plot_push(t, vel, force, path, title):
+    fig, ax = plt.subplots(figsize=(9, 3.8))
+    ax.plot(t, vel[:, 0], label="$v_x$ (filtered)")
+    ax.plot(t, vel[:, 1], label="$v_y$ (filtered)")
+    on = np.abs(force[:, 0]) > 0
+    if on.any():
+        ax.axvspan(t[on][0], t[on][-1], color="red", alpha=0.15, label="push")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("m/s")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    ax.set_title(title)
+    _save(fig, path)
+
+
+# ---------------------------------------------------------------------------- driver
