@@ -57,7 +57,7 @@ def default_config() -> ml_collections.ConfigDict:
     cfg.checkpoint_every = 5
     cfg.keep_checkpoints = 3
     cfg.chunk_size = 0  # 0: one vmap; >0: lax.map over chunks of this many members
-    cfg.max_wall_time_s = 0.0  # >0: stop (checkpoint, outputs) once training took this long
+    cfg.max_wall_time_s = 0.0  # >0: stop (checkpoint, outputs) once this process trained so long
     cfg.num_devices = 0  # 0: shard the population over every device; n: the first n
     cfg.domain_randomization = False  # draw friction/masses/damping/springs per episode
     cfg.lock()
@@ -313,6 +313,8 @@ def train(
         * environment.n_substeps
     )
     t_start = time.perf_counter()
+    # Wall time carries over a resume (max_wall_time_s counts this process only).
+    walltime_before = float(history[-1].get("training/walltime_s", 0.0)) if history else 0.0
 
     def _meta(generation: int) -> dict:
         return {
@@ -328,7 +330,7 @@ def train(
             metrics = _to_host(metrics)
             dt = time.perf_counter() - t0
             metrics["generation"] = gen + 1
-            metrics["training/walltime_s"] = time.perf_counter() - t_start
+            metrics["training/walltime_s"] = walltime_before + time.perf_counter() - t_start
             metrics["training/generation_time_s"] = dt
             metrics["training/sps"] = steps_per_gen / dt
             metrics["training/env_steps"] = float((gen + 1) * steps_per_gen)
