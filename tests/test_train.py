@@ -60,6 +60,8 @@ def test_resume_two_plus_two_equals_four(tmp_path):
     np.testing.assert_array_equal(straight, resumed)
     lines = (tmp_path / "split" / "metrics.jsonl").read_text().splitlines()
     assert [json.loads(x)["generation"] for x in lines] == [1, 2, 3, 4]
+    walltimes = [json.loads(x)["training/walltime_s"] for x in lines]
+    assert walltimes == sorted(walltimes), "wall time must carry over the resume"
     for name in ("config.json", "training_curve.png", "summary.json", "tensorboard"):
         assert (tmp_path / "split" / name).exists(), name
 

@@ -1,0 +1,50 @@
+# One lent-GPU call (see ../.library/device) of a planned stage; results come back in $OUT.
+#
+#   bash benchmarks/gpu_session.sh STAGE [SECONDS]
+#
+# STAGE: bench   physics_sps and train_sps (raw MJX and the ES generation, populations
+#                1024 / 4096 / 16384, 25 ticks)
+#        compare benchmarks.compare at population 4096 with its population sweep (the raw and
+#                ES functions come from the compilation cache of `bench`) and Brax's ES
+#        train   `python -m hzd_mjx.train --preset paper` for SECONDS of training into
+#                runs/paper-gpu, resumed when that run exists (a warm machine keeps it)
+# The JAX compilation cache lives in .jax_cache (git-ignored, kept by a warm machine), so a
+# function compiled by one stage is not compiled again by the next.
+set -o pipefail
+stage=${1:?stage: bench, compare or train}
+seconds=${2:-400}
+source benchmarks/gpu_env.sh || exit 1
+export JAX_COMPILATION_CACHE_DIR=$PWD/.jax_cache
+mkdir -p .jax_cache
+touch .jax_cache/.stage-start
+quiet() { grep -v "^Failed to import"; }
+case $stage in
+  bench)
+    python -m benchmarks.physics_sps --batch-sizes 1024 4096 16384 --steps 250 2>&1 | quiet
+    python -m benchmarks.train_sps --populations 1024 4096 16384 --ticks 25 2>&1 | quiet
+    ;;
+  compare)
+    python -m benchmarks.compare --population 4096 --ticks 25 \
+      --populations 1024 4096 16384 --brax-epochs 4 2>&1 | quiet
+    ;;
+  train)
+    run=runs/paper-gpu
+    if [ -d $run/checkpoints ]; then
+      args=(--resume $run)
+    else
+      args=(--preset paper --run-dir $run)
+    fi
+    timeout $((seconds + 110)) python -m hzd_mjx.train "${args[@]}" \
+      --set train.max_wall_time_s=$seconds 2>&1 | quiet | tee $OUT/train.log
+    tar czf $OUT/run.tgz $run
+    ;;
+  *)
+    echo "unknown stage $stage" >&2
+    exit 2
+    ;;
+esac
+# Whatever the benchmarks wrote (JSON, PNG, RESULTS.md lines) comes back as one archive.
+find benchmarks/results benchmarks/RESULTS.md -newer .jax_cache/.stage-start -type f -print0 |
+  tar czf $OUT/bench.tgz --null -T -
+nvidia-smi --query-gpu=name,memory.used,memory.total --format=csv,noheader
+du -sh .jax_cache
