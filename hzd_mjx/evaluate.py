@@ -13,7 +13,10 @@ Protocols (durations in `Protocol`):
    vx ∈ [-0.5, 1.0], vy ∈ [-0.3, 0.3] m/s; the error of a command is the mean absolute
    difference between the step-averaged pelvis velocity (the mean over each walking step,
    which removes the natural within-step sway) and the command over the last 10 s, per
-   axis; plus one episode through a schedule of changing commands, plotted.
+   axis (`tracking_abs_error_max_mps`, the acceptance measure); beside it the error of the
+   mean velocity over those 10 s (`tracking_mean_velocity_error_max_mps`: drift only, the
+   step-to-step sway averages out); plus one episode through a schedule of changing
+   commands, plotted.
 2. limit cycle (Fig. 4): 20 s at vx = 0.5 m/s; phase portraits q vs q̇ of the left and right
    hip roll, hip pitch and knee over the last 10 s. Convergence: RMS spread of the joint
    state at successive left-stance starts; symmetry: mean |left-stance step − mirrored
@@ -281,14 +284,18 @@ def tracking_errors(rec_b: dict, commands: np.ndarray, dt: float, t_from: float)
         avg = step_averages(rec, dt, t_from)
         if fell or len(avg) == 0:
             err = [float("inf"), float("inf")]
+            mean_err = [float("inf"), float("inf")]
         else:
             err = np.mean(np.abs(avg - cmd[None]), axis=0).tolist()
+            # The error of the mean velocity: drift only, the step-to-step sway averages out.
+            mean_err = np.abs(np.mean(avg, axis=0) - cmd).tolist()
         rows.append(
             {
                 "command_mps": cmd.tolist(),
                 "fell": fell,
                 "abs_error_mps": err,
                 "max_abs_error_mps": max(err),
+                "mean_velocity_error_mps": mean_err,
             }
         )
     return rows
@@ -363,9 +370,13 @@ def evaluate_engine(engine: str, policy: _Policy, proto: Protocol, out_dir: Path
     result["tracking"] = rows
     result["falls"] = int(sum(r["fell"] for r in rows))
     result["tracking_abs_error_max_mps"] = float(max(r["max_abs_error_mps"] for r in rows))
+    result["tracking_mean_velocity_error_max_mps"] = float(
+        max(max(r["mean_velocity_error_mps"]) for r in rows)
+    )
     log(
         f"[{engine}] tracking: {result['falls']} falls in {len(rows)} episodes, "
-        f"worst error {result['tracking_abs_error_max_mps']:.3f} m/s "
+        f"worst error {result['tracking_abs_error_max_mps']:.3f} m/s (of the mean velocity "
+        f"{result['tracking_mean_velocity_error_max_mps']:.3f}) "
         f"({time.perf_counter() - t0:.0f} s)"
     )
     seg = int(round(proto.schedule_segment_s / dt))

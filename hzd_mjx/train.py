@@ -40,7 +40,7 @@ PRESETS: dict[str, dict] = {
         "env.command.resample_times_s": (),
     },
     "paper": {
-        "train.population_size": 2048,
+        "train.population_size": 1024,
         "train.episodes_per_member": 2,
         "train.num_generations": 300,
         "train.episode_length_ticks": 150,

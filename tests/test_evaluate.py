@@ -33,6 +33,8 @@ def test_evaluate_engine_on_nominal_gait(tmp_path, engine):
     # here only catches a broken pipeline (an unmeasured error is inf).
     assert res["falls"] == 0
     assert res["tracking_abs_error_max_mps"] < 0.8
+    # |mean - command| <= mean |. - command| (triangle inequality), per command and overall.
+    assert res["tracking_mean_velocity_error_max_mps"] <= res["tracking_abs_error_max_mps"]
     # 0 N is survived; 400 N for 0.3 s topples it in every direction.
     for name in ("forward", "backward", "lateral"):
         assert res[f"push_{name}_max_N"] == 0.0
