@@ -6,12 +6,14 @@
 #                1024 / 4096 / 16384, 25 ticks)
 #        compare benchmarks.compare at population 4096 with its population sweep (the raw and
 #                ES functions come from the compilation cache of `bench`) and Brax's ES
+#        levers  benchmarks.levers at population 4096 (triton flag off, fewer solver
+#                iterations, the generation split into its parts)
 #        train   `python -m hzd_mjx.train --preset paper` for SECONDS of training into
 #                runs/paper-gpu, resumed when that run exists (a warm machine keeps it)
 # The JAX compilation cache lives in .jax_cache (git-ignored, kept by a warm machine), so a
 # function compiled by one stage is not compiled again by the next.
 set -o pipefail
-stage=${1:?stage: bench, compare or train}
+stage=${1:?stage: bench, compare, levers or train}
 seconds=${2:-400}
 source benchmarks/gpu_env.sh || exit 1
 export JAX_COMPILATION_CACHE_DIR=$PWD/.jax_cache
@@ -26,6 +28,9 @@ case $stage in
   compare)
     python -m benchmarks.compare --population 4096 --ticks 25 \
       --populations 1024 4096 16384 --brax-epochs 4 2>&1 | quiet
+    ;;
+  levers)
+    python -m benchmarks.levers --population 4096 --ticks 25 2>&1 | quiet
     ;;
   train)
     run=runs/paper-gpu
