@@ -118,25 +118,29 @@ def test_missing_directory_raises_with_path(tmp_path):
             ckpt.restore(7)
 
 
-def _damage(step_dir: Path, damage: str) -> Path:
-    """Damages one file of a step directory; returns the damaged file."""
+def _damage(step_dir: Path, damage: str) -> list[Path]:
+    """Damages a step directory; returns the damaged files.
+
+    `*_data` damages every OCDBT data file (`d/*`): a step holds several of equal size, and
+    some are b-tree nodes that a later merge superseded, so damaging a single one (say, the
+    largest) sometimes hits bytes that no restore reads."""
     if damage == "delete_meta":
         victim = step_dir / "meta" / "metadata"
         victim.unlink()
-        return victim
+        return [victim]
     if damage.endswith("_index"):
-        victim = step_dir / "state" / "_METADATA"  # orbax's pytree structure/index file
-    else:  # the OCDBT data file(s) holding the array bytes
-        data_files = [p for p in (step_dir / "state").rglob("d/*") if p.is_file()]
-        assert data_files, sorted(str(p) for p in step_dir.rglob("*"))
-        victim = max(data_files, key=lambda p: p.stat().st_size)
-    data = bytearray(victim.read_bytes())
-    if damage.startswith("truncate"):
-        victim.write_bytes(bytes(data[: len(data) // 2]))
-    else:
-        data[len(data) // 2] ^= 0xFF
-        victim.write_bytes(bytes(data))
-    return victim
+        victims = [step_dir / "state" / "_METADATA"]  # orbax's pytree structure/index file
+    else:  # the OCDBT data files holding the b-tree and the array bytes
+        victims = [p for p in (step_dir / "state").rglob("d/*") if p.is_file()]
+        assert victims, sorted(str(p) for p in step_dir.rglob("*"))
+    for victim in victims:
+        data = bytearray(victim.read_bytes())
+        if damage.startswith("truncate"):
+            victim.write_bytes(bytes(data[: len(data) // 2]))
+        else:
+            data[len(data) // 2] ^= 0xFF
+            victim.write_bytes(bytes(data))
+    return victims
 
 
 # orbax/tensorstore leave an un-awaited callback behind when a read fails ("Event loop is closed").
