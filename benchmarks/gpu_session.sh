@@ -9,7 +9,8 @@
 #        levers  benchmarks.levers at population 4096 (triton flag off, fewer solver
 #                iterations, the generation split into its parts)
 #        train   `python -m hzd_mjx.train --preset paper` for SECONDS of training into
-#                runs/paper-gpu, resumed when that run exists (a warm machine keeps it)
+#                $RUN_DIR (default runs/paper-gpu), resumed when that run exists (a warm
+#                machine keeps it, or carry it)
 # The JAX compilation cache lives in .jax_cache (git-ignored, kept by a warm machine), so a
 # function compiled by one stage is not compiled again by the next.
 set -o pipefail
@@ -33,7 +34,7 @@ case $stage in
     python -m benchmarks.levers --population 4096 --ticks 25 2>&1 | quiet
     ;;
   train)
-    run=runs/paper-gpu
+    run=${RUN_DIR:-runs/paper-gpu}
     if [ -d $run/checkpoints ]; then
       args=(--resume $run)
     else

@@ -122,6 +122,7 @@ class _Policy:
             controller_config=self.env.config.controller,
             output_scaling=self.env.output_scaling,
             unravel=self.spec.unravel,
+            mirror_observation=bool(self.env.config.policy.mirror_observation),
         )
 
 
@@ -514,20 +515,31 @@ def main(argv=None) -> int:
         help="render walk.mp4 or walk.gif (needs an OpenGL backend: MUJOCO_GL=egl on a GPU, "
         "MUJOCO_GL=osmesa with libosmesa6 on a CPU)",
     )
+    parser.add_argument(
+        "--params",
+        type=Path,
+        help="parameter file to evaluate instead of RUN_DIR/params.npz, e.g. "
+        "RUN_DIR/params_first_tracking.npz (the run's config still applies)",
+    )
+    parser.add_argument(
+        "--out-dir", type=Path, help="where to write evaluation.json and plots (default RUN_DIR)"
+    )
     args = parser.parse_args(argv)
     run_dir = args.run_dir
+    out_dir = args.out_dir or run_dir
     try:
         if args.nominal:
-            run_dir.mkdir(parents=True, exist_ok=True)
             policy = _Policy(None)
         else:
             if not run_dir.is_dir():
                 raise FileNotFoundError(f"run directory {run_dir} does not exist")
-            params, _ = load_params_portable(run_dir / "params.npz", expected_dim=5069)
+            params_path = args.params or run_dir / "params.npz"
+            params, params_meta = load_params_portable(params_path, expected_dim=5069)
             policy = _Policy(run_dir, np.asarray(params))
     except (FileNotFoundError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    out_dir.mkdir(parents=True, exist_ok=True)
     proto = QUICK if args.quick else Protocol()
     summary: dict = {"protocol": dataclasses.asdict(proto)}
     train_summary = run_dir / "summary.json"
@@ -538,16 +550,25 @@ def main(argv=None) -> int:
         )
     else:
         summary.update({"train_wall_time_s": None, "train_device": None, "train_samples": None})
+    if args.params is not None:
+        # A snapshot taken during training (params_first_tracking.npz) knows when it was taken.
+        summary["params_file"] = str(args.params)
+        if "walltime_s" in params_meta:
+            summary["train_wall_time_s"] = params_meta["walltime_s"]
+        if "env_steps" in params_meta:
+            summary["train_samples"] = params_meta["env_steps"]
+        if "generation" in params_meta:
+            summary["train_generation"] = params_meta["generation"]
     for engine in args.engines:
-        res = evaluate_engine(engine, policy, proto, run_dir, lambda m: print(m, flush=True))
+        res = evaluate_engine(engine, policy, proto, out_dir, lambda m: print(m, flush=True))
         res["acceptance"] = acceptance(res)
         summary[engine] = res
     if args.video:
         try:
-            summary["video"] = render_video(policy, run_dir)
+            summary["video"] = render_video(policy, out_dir)
         except Exception as err:  # noqa: BLE001 - rendering needs a GL context
             summary["video"] = f"unavailable: {err}"
-    (run_dir / "evaluation.json").write_text(json.dumps(summary, indent=2, default=float))
+    (out_dir / "evaluation.json").write_text(json.dumps(summary, indent=2, default=float))
     for engine in args.engines:
         r = summary[engine]
         print(
@@ -556,7 +577,7 @@ def main(argv=None) -> int:
             f"push fwd/back/lat {r['push_forward_max_N']:g}/{r['push_backward_max_N']:g}/"
             f"{r['push_lateral_max_N']:g} N, symmetry {r['limit_cycle_symmetry_error']:.3f} rad"
         )
-    print(f"wrote {run_dir / 'evaluation.json'}")
+    print(f"wrote {out_dir / 'evaluation.json'}")
     return 0
 
 

@@ -62,6 +62,9 @@ def format_progress(generation: int, total: int, m: dict[str, float]) -> str:
         parts.append(
             f"eval {m['eval/episode_reward']:.2f} (|dv| {m['eval/velocity_error_mps']:.2f} m/s)"
         )
+    if "eval/tracking_error_max_mps" in m:
+        met = " MEETS" if m.get("eval/meets_tracking", 0.0) > 0.5 else ""
+        parts.append(f"worst steady |dv| {m['eval/tracking_error_max_mps']:.2f} m/s{met}")
     parts.append(f"{m.get('training/sps', 0.0) / 1e3:8.1f} K steps/s")
     parts.append(f"ETA {_hms(m.get('training/eta_s', 0.0))}")
     return " | ".join(parts)

@@ -46,8 +46,13 @@ PRESETS: dict[str, dict] = {
         "train.episode_length_ticks": 150,
         "train.sigma": 0.02,
         "train.learning_rate": 0.01,
-        "train.eval_every": 10,
-        "train.eval_episode_length_ticks": 500,
+        # Every 20 generations: the 21 commands of the evaluation's tracking grid, 12 s
+        # each, steady-state error over the last 6 s (eval/meets_tracking = time-to-walk).
+        "train.eval_every": 20,
+        "train.eval_episode_length_ticks": 600,
+        "train.eval_commands": tuple(
+            (vx, vy) for vx in (-0.5, -0.25, 0.0, 0.25, 0.5, 0.75, 1.0) for vy in (-0.3, 0.0, 0.3)
+        ),
         "train.checkpoint_every": 5,
         "env.command.resample_times_s": (1.5,),
         "train.domain_randomization": True,
@@ -218,11 +223,26 @@ def run(cfg: ml_collections.ConfigDict, run_dir: Path, resume: bool = False, qui
             (h["eval/episode_reward"] for h in reversed(history) if "eval/episode_reward" in h),
             None,
         ),
+        "first_meets_tracking": first_meeting(history),
         "jax": jax.__version__,
         "date": datetime.now().isoformat(timespec="seconds"),
     }
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
+
+
+def first_meeting(history: list[dict]) -> dict | None:
+    """Generation, wall time (s) and physics steps of the first evaluation with
+    ``eval/meets_tracking`` (None if none did): the time-to-walk of a run."""
+    for h in history:
+        if h.get("eval/meets_tracking", 0.0) > 0.5:
+            return {
+                "generation": int(h["generation"]),
+                "walltime_s": h["training/walltime_s"],
+                "env_steps": h["training/env_steps"],
+                "tracking_error_max_mps": h["eval/tracking_error_max_mps"],
+            }
+    return None
 
 
 def make_parser() -> argparse.ArgumentParser:

@@ -16,17 +16,36 @@ from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 from hzd_mjx import policy as pol
 from hzd_mjx.hzd import controller as hzd
 
 
-def policy_observation(obs: hzd.HZDObservation, state: hzd.HZDState) -> jax.Array:
-    """The paper's 12 inputs (order `policy.OBS_NAMES`), NaN-free."""
+#: Sign of each policy input [12] under reflection through the sagittal plane (y -> -y):
+#: lateral velocities, roll, yaw and their rates flip.
+OBS_MIRROR_SIGN = np.array([1, -1, 1, -1, 1, -1, -1, 1, -1, -1, 1, -1], np.float32)
+
+
+def policy_observation(
+    obs: hzd.HZDObservation, state: hzd.HZDState, mirror_right_stance: bool = True
+) -> jax.Array:
+    """The paper's 12 inputs (order `policy.OBS_NAMES`), NaN-free.
+
+    The policy's Bézier coefficients are in stance/swing roles in the left-stance
+    convention (the controller mirrors them onto the right leg in right stance). With
+    `mirror_right_stance` the inputs are put in the same convention: during a right-stance
+    step they are reflected through the sagittal plane (`OBS_MIRROR_SIGN`), so the whole
+    policy + controller is reflection-equivariant and a lateral correction learned for one
+    stance leg acts the same way, mirrored, for the other. Without it the same coefficients
+    push the swing foot to +y on one step and to -y on the next.
+    """
     x = jnp.concatenate(
         [obs.command, state.step_velocity, state.step_velocity_error, obs.rpy, obs.rpy_rate]
     )
+    if mirror_right_stance:
+        x = jnp.where(state.stance == hzd.RIGHT, x * OBS_MIRROR_SIGN, x)
     return jnp.nan_to_num(x, nan=0.0, posinf=0.0, neginf=0.0)
 
 
@@ -50,8 +69,11 @@ def make_walking_controller(
     network: pol.HZDPolicyNetwork | None = None,
     unravel: Callable | None = None,
     normalizer: pol.ObservationNormalizer | None = None,
+    mirror_observation: bool = True,
 ):
-    """Build ``(init_fn, step_fn)``; defaults match `CassieWalk`'s default config.
+    """Build ``(init_fn, step_fn)``; defaults match `CassieWalk`'s default config
+    (`mirror_observation`: the env's ``policy.mirror_observation``, see
+    :func:`policy_observation`).
 
     step_fn(policy_params [5069], state, obs) -> (torque [10] N·m, state)
     """
@@ -70,7 +92,9 @@ def make_walking_controller(
     normalizer = normalizer or pol.default_observation_normalizer()
 
     def query(policy_params, obs, hstate) -> hzd.HZDParams:
-        x = pol.normalize_observation(normalizer, policy_observation(obs, hstate))
+        x = pol.normalize_observation(
+            normalizer, policy_observation(obs, hstate, mirror_observation)
+        )
         y = network.apply(unravel(policy_params), x)
         out = pol.decode_outputs(y, output_scaling, degree)
         return hzd.HZDParams(alpha=out.alpha, kd_scale=out.kd_scale, kfp=out.kfp, kt=out.kt)

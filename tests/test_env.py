@@ -58,6 +58,17 @@ def test_command_in_range_and_resampled(env, jit_env):
     assert np.allclose(np.asarray(state.obs[:2]), before)
 
 
+def test_given_command_is_held_through_resample_times(env, jit_env):
+    """An evaluation command (passed to reset) is not replaced at `resample_times_s`."""
+    _, step = jit_env
+    command = jnp.array([0.5, -0.2])
+    state = jax.jit(lambda k: env.reset_with_model(env.mjx_model, k, command))(
+        jax.random.PRNGKey(1)
+    )
+    last = _rollout(step, state, 130)[-1]  # crosses t = 2.5 s
+    np.testing.assert_allclose(np.asarray(last.info["command"]), np.asarray(command))
+
+
 def test_vmap_over_batch(batched_env):
     reset, step = batched_env
     states = reset(jax.random.split(jax.random.PRNGKey(0), 4))

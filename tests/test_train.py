@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hzd_mjx import train as cli
-from hzd_mjx.checkpoint import CheckpointError
+from hzd_mjx.checkpoint import CheckpointError, load_params_portable
 from hzd_mjx.es import train as es_train
 
 TINY = {
@@ -122,3 +122,31 @@ def test_domain_randomization_changes_rollouts_and_stays_finite(env):
         fitness[flag] = float(out["return"])
         assert np.isfinite(fitness[flag])
     assert fitness[True] != fitness[False]
+
+
+def test_eval_reports_tracking_and_keeps_first_meeting_params(tmp_path):
+    """The in-training evaluation measures the steady-state tracking error of every command;
+    the first evaluation within `tracking_tolerance_mps` leaves its parameters and the
+    time-to-walk in the summary (a tolerance nothing meets leaves neither)."""
+    cfg = _tiny_config(2)
+    cli.apply_overrides(
+        cfg,
+        {
+            "train.eval_episode_length_ticks": 60,  # 1.2 s: steps end in the last 0.6 s
+            "train.tracking_tolerance_mps": 10.0,
+        },
+    )
+    summary = cli.run(cfg, tmp_path / "loose", quiet=True)
+    rows = [json.loads(x) for x in (tmp_path / "loose" / "metrics.jsonl").read_text().splitlines()]
+    err = rows[-1]["eval/tracking_error_max_mps"]
+    assert np.isfinite(err) and 0.0 < err < 10.0 and rows[-1]["eval/falls"] == 0
+    assert rows[-1]["eval/meets_tracking"] == 1.0
+    first = summary["first_meets_tracking"]
+    assert first["generation"] == 2 and first["env_steps"] == rows[-1]["training/env_steps"]
+    snap, meta = load_params_portable(tmp_path / "loose" / es_train.FIRST_TRACKING_PARAMS)
+    assert snap.shape == (5069,) and meta["generation"] == 2
+
+    cli.apply_overrides(cfg, {"train.tracking_tolerance_mps": 0.0})
+    summary = cli.run(cfg, tmp_path / "strict", quiet=True)
+    assert summary["first_meets_tracking"] is None
+    assert not (tmp_path / "strict" / es_train.FIRST_TRACKING_PARAMS).exists()

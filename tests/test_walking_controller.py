@@ -1,12 +1,17 @@
-"""Policy + controller composition: reproduces the environment substep for substep."""
+"""Policy + controller composition: reproduces the environment substep for substep, and is
+reflection-equivariant."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from mujoco import mjx
 
+from hzd_mjx import policy as pol
 from hzd_mjx.cassie import sensors
+from hzd_mjx.cassie.env import default_config, output_scaling_from_config
 from hzd_mjx.es import train as es_train
+from hzd_mjx.hzd import controller as hzd
 from hzd_mjx.walking_controller import make_walking_controller
 
 
@@ -48,3 +53,53 @@ def test_walking_controller_matches_env(env, jit_env):
         np.asarray(env.params_from_action(state.info["held_action"]).alpha),
         atol=1e-6,
     )
+
+
+def _lateral_obs(key):
+    """An observation with nonzero lateral velocity, roll, yaw and rates."""
+    ks = jax.random.split(key, 4)
+    q = jnp.asarray(hzd.nominal_alpha()[:, 0])  # stance/swing roles at phase 0
+    return hzd.HZDObservation(
+        joint_pos=hzd.legs_from_roles(q, hzd.LEFT) + 0.05 * jax.random.normal(ks[0], (10,)),
+        joint_vel=jax.random.normal(ks[1], (10,)),
+        rpy=jnp.array([0.08, -0.05, 0.12]),
+        rpy_rate=0.5 * jax.random.normal(ks[2], (3,)),
+        velocity=jnp.array([0.4, 0.25]),
+        foot_height=jnp.array([0.0, 0.05]),
+        command=jnp.array([0.5, -0.2]),
+    )
+
+
+@pytest.mark.parametrize("mirror", [True, False])
+def test_policy_is_reflection_equivariant_only_with_mirrored_inputs(mirror):
+    """A left-stance tick reflected through the sagittal plane is a right-stance tick of the
+    whole policy + controller when the inputs are mirrored in right stance; without the
+    mirroring the same network gives a different (non-mirrored) torque."""
+    env_cfg = default_config()
+    network = pol.HZDPolicyNetwork(num_outputs=pol.num_outputs(3))
+    theta, unravel = pol.flatten_params(pol.init_params(jax.random.PRNGKey(0), network))
+    theta = theta + 0.3 * jax.random.normal(jax.random.PRNGKey(1), theta.shape)
+    init_fn, step_fn = make_walking_controller(
+        dt_s=0.002,
+        tick_substeps=10,
+        network=network,
+        unravel=unravel,
+        output_scaling=output_scaling_from_config(env_cfg.policy, 3),
+        mirror_observation=mirror,
+    )
+    obs = _lateral_obs(jax.random.PRNGKey(2))
+    state = init_fn(obs)
+    state = state.replace(
+        hzd=state.hzd.replace(
+            step_velocity=jnp.array([0.35, 0.2]), step_velocity_error=jnp.array([-0.1, 0.3])
+        )
+    )
+    mirrored = state.replace(hzd=hzd.mirror_state(state.hzd))
+    step = jax.jit(step_fn)
+    tau, _ = step(theta, state, obs)
+    tau_m, _ = step(theta, mirrored, hzd.mirror_observation(obs))
+    expected = np.asarray(hzd.mirror_legs(tau))
+    if mirror:
+        np.testing.assert_allclose(np.asarray(tau_m), expected, atol=1e-3)
+    else:
+        assert np.max(np.abs(np.asarray(tau_m) - expected)) > 1.0  # N·m

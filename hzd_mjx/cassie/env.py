@@ -64,7 +64,7 @@ def default_config() -> ml_collections.ConfigDict:
     cfg.reward.weights = ml_collections.ConfigDict(
         dict(
             vx=0.30,
-            vy=0.15,
+            vy=0.30,
             height=0.10,
             torque=0.05,
             com=0.10,
@@ -100,6 +100,8 @@ def default_config() -> ml_collections.ConfigDict:
     cfg.policy.kd_scale_range = (0.5, 1.5)
     # kfp and kt range over gain_scale_range × the nominal gains (mid-range = nominal).
     cfg.policy.gain_scale_range = (0.0, 2.0)
+    # Reflect the policy inputs during right-stance steps (walking_controller.policy_observation).
+    cfg.policy.mirror_observation = True
 
     cfg.controller = hzd.default_config()
     cfg.lock()
@@ -245,7 +247,8 @@ class CassieWalk(Env):
     def reset_with_model(
         self, model: mjx.Model, rng: jax.Array, command: jax.Array | None = None
     ) -> State:
-        """Standing at `home`, a sampled (or given) command, a sampled push schedule."""
+        """Standing at `home`, a sampled command (or a given one, then held for the whole
+        episode: `command.resample_times_s` does not apply), a sampled push schedule."""
         rng, k_cmd, k_push = jax.random.split(rng, 3)
         data = mjx.make_data(model)
         data = data.replace(qpos=self._home_qpos, qvel=jnp.zeros(c.NV, jnp.float32))
@@ -257,6 +260,7 @@ class CassieWalk(Env):
         info = {
             "rng": rng,
             "command": cmd,
+            "command_fixed": jnp.asarray(command is not None),
             "ctrl_state": ctrl_state,
             "held_action": action0,
             "latch_pending": jnp.ones((), bool),
@@ -335,6 +339,7 @@ class CassieWalk(Env):
     def _maybe_resample_command(self, info) -> jax.Array:
         t0, t1 = info["time_s"], info["time_s"] + self.dt
         crossed = jnp.any((self._resample_times > t0) & (self._resample_times <= t1))
+        crossed = crossed & ~info["command_fixed"]
         fresh = self.sample_command(jax.random.fold_in(info["rng"], jnp.int32(t1 * 1000)))
         return jnp.where(crossed, fresh, info["command"])
 
@@ -344,7 +349,7 @@ class CassieWalk(Env):
     def _observation(self, hobs: hzd.HZDObservation, cs: hzd.HZDState) -> jax.Array:
         from hzd_mjx.walking_controller import policy_observation
 
-        return policy_observation(hobs, cs)
+        return policy_observation(hobs, cs, bool(self._config.policy.mirror_observation))
 
     def _fell(self, data: mjx.Data, hobs: hzd.HZDObservation) -> jax.Array:
         t = self._config.termination

@@ -35,7 +35,12 @@ from flax import struct
 from hzd_mjx import policy as pol
 from hzd_mjx.cassie.env import REWARD_TERMS
 from hzd_mjx.cassie.randomize import randomized_fields
-from hzd_mjx.checkpoint import CheckpointError, CheckpointManager, config_fingerprint
+from hzd_mjx.checkpoint import (
+    CheckpointError,
+    CheckpointManager,
+    config_fingerprint,
+    save_params_portable,
+)
 from hzd_mjx.es.strategy import ESConfig, ESState, OpenES
 
 
@@ -54,6 +59,7 @@ def default_config() -> ml_collections.ConfigDict:
     cfg.eval_every = 5
     cfg.eval_episode_length_ticks = 250
     cfg.eval_commands = ((0.0, 0.0), (0.5, 0.0), (1.0, 0.0), (-0.5, 0.0), (0.3, 0.3), (0.3, -0.3))
+    cfg.tracking_tolerance_mps = 0.1  # eval/meets_tracking: worst steady-state error allowed
     cfg.checkpoint_every = 5
     cfg.keep_checkpoints = 3
     cfg.chunk_size = 0  # 0: one vmap; >0: lax.map over chunks of this many members
@@ -97,14 +103,24 @@ def make_policy_spec(env, key: jax.Array) -> tuple[PolicySpec, jax.Array]:
 
 
 def make_rollout_fn(
-    env, spec: PolicySpec, episode_length: int, domain_randomization: bool = False
+    env,
+    spec: PolicySpec,
+    episode_length: int,
+    domain_randomization: bool = False,
+    steady_from_tick: int | None = None,
 ) -> Callable:
     """rollout(flat_params [D], key) -> dict of per-episode sums (return, length, terms).
 
     With `domain_randomization` the episode's model (friction, masses, damping, springs;
     `cassie.randomize`) is drawn from the episode key, so members that share episode keys
     (common random numbers) also share the randomised model.
+
+    With `steady_from_tick` the result also holds ``tracking_abs_error_mps`` [2]: the mean
+    |step-averaged velocity - command| over the walking steps that end at or after that
+    tick (the steady-state error of `hzd_mjx.evaluate`); inf if the episode fell or no
+    step ended in that window.
     """
+    track = steady_from_tick is not None
 
     def rollout(flat_params, key, command=None):
         model = env.mjx_model
@@ -112,8 +128,9 @@ def make_rollout_fn(
             model = model.tree_replace(randomized_fields(model, jax.random.fold_in(key, 1)))
         state = env.reset_with_model(model, key, command)
 
-        def tick(carry, _):
-            state, alive, ret, length, terms = carry
+        def tick(carry, t):
+            state, alive, ret, length, terms, err_sum, err_count = carry
+            steps_before = state.info["ctrl_state"].num_steps
             action = spec.apply(flat_params, state.obs)
             if env.config.action_range == "symmetric":
                 action = 2.0 * action - 1.0
@@ -123,7 +140,14 @@ def make_rollout_fn(
             terms = terms + jnp.where(alive, step_terms, 0.0)
             length = length + alive.astype(jnp.float32)
             alive = alive & (state.done < 0.5)
-            return (state, alive, ret + reward, length, terms), state.metrics["velocity_error_mps"]
+            if track:
+                cs = state.info["ctrl_state"]
+                counted = (cs.num_steps > steps_before) & (t + 1 >= steady_from_tick)
+                err = jnp.abs(cs.step_velocity - state.info["command"])
+                err_sum = err_sum + jnp.where(counted, err, 0.0)
+                err_count = err_count + counted.astype(jnp.float32)
+            carry = (state, alive, ret + reward, length, terms, err_sum, err_count)
+            return carry, state.metrics["velocity_error_mps"]
 
         init = (
             state,
@@ -131,9 +155,12 @@ def make_rollout_fn(
             jnp.zeros(()),
             jnp.zeros(()),
             jnp.zeros(len(REWARD_TERMS)),
+            jnp.zeros(2),
+            jnp.zeros(()),
         )
-        (state, alive, ret, length, terms), vel_err = jax.lax.scan(tick, init, None, episode_length)
-        return {
+        final, vel_err = jax.lax.scan(tick, init, jnp.arange(episode_length))
+        state, alive, ret, length, terms, err_sum, err_count = final
+        out = {
             "return": ret,
             "length": length,
             "terms": terms,
@@ -141,6 +168,12 @@ def make_rollout_fn(
             "num_steps": state.info["ctrl_state"].num_steps.astype(jnp.float32),
             "velocity_error_mps": jnp.mean(vel_err),
         }
+        if track:
+            valid = alive & (err_count > 0)
+            out["tracking_abs_error_mps"] = jnp.where(
+                valid, err_sum / jnp.maximum(err_count, 1.0), jnp.inf
+            )
+        return out
 
     return rollout
 
@@ -220,18 +253,33 @@ def generation_metrics(es_metrics: dict, out: dict) -> dict:
 
 
 def make_eval_fn(env, spec: PolicySpec, cfg) -> Callable:
-    """evaluate(flat_params, key) -> metrics over the fixed `eval_commands`."""
+    """evaluate(flat_params, key) -> metrics over the fixed `eval_commands`.
+
+    Each command is held for `eval_episode_length_ticks` on the nominal model. Besides the
+    mean reward, falls and velocity error, the steady-state tracking error of every command
+    over the second half of the episode (`make_rollout_fn`'s ``tracking_abs_error_mps``)
+    gives ``eval/tracking_error_max_mps`` (worst command and axis) and
+    ``eval/meets_tracking`` (1 when no episode fell and that worst error is at most
+    `tracking_tolerance_mps`: the issue's tracking acceptance, on the training model).
+    """
     commands = jnp.asarray(np.array(cfg.eval_commands, np.float32))
-    rollout = make_rollout_fn(env, spec, int(cfg.eval_episode_length_ticks))
+    length = int(cfg.eval_episode_length_ticks)
+    rollout = make_rollout_fn(env, spec, length, steady_from_tick=length // 2)
+    tolerance = float(cfg.tracking_tolerance_mps)
 
     def evaluate(flat_params, key):
         keys = jax.random.split(key, commands.shape[0])
         out = jax.vmap(lambda k, cmd: rollout(flat_params, k, cmd))(keys, commands)
+        falls = jnp.sum(out["fell"].astype(jnp.float32))
+        worst = jnp.max(out["tracking_abs_error_mps"])
         return {
             "eval/episode_reward": jnp.mean(out["return"]),
             "eval/episode_length_ticks": jnp.mean(out["length"]),
             "eval/fall_rate": jnp.mean(out["fell"].astype(jnp.float32)),
+            "eval/falls": falls,
             "eval/velocity_error_mps": jnp.mean(out["velocity_error_mps"]),
+            "eval/tracking_error_max_mps": worst,
+            "eval/meets_tracking": ((falls == 0) & (worst <= tolerance)).astype(jnp.float32),
         }
 
     return evaluate
@@ -343,6 +391,8 @@ def train(
                     _to_host(eval_fn(ts.es_state.mean, jax.random.fold_in(k_eval, gen + 1)))
                 )
             history.append(metrics)
+            if run_dir is not None and metrics.get("eval/meets_tracking", 0.0) > 0.5:
+                _save_first_tracking_params(Path(run_dir), ts.es_state.mean, metrics)
             if progress_fn is not None:
                 progress_fn(gen + 1, metrics)
             out_of_time = 0 < float(cfg.max_wall_time_s) <= time.perf_counter() - t_start
@@ -374,6 +424,24 @@ def train(
 def _host_copy(tree):
     """Host (numpy) copy of a pytree; a replicated multi-host array gives its local replica."""
     return jax.tree.map(lambda x: np.asarray(x.addressable_data(0)), tree)
+
+
+FIRST_TRACKING_PARAMS = "params_first_tracking.npz"
+
+
+def _save_first_tracking_params(run_dir: Path, mean, metrics: dict) -> None:
+    """Keep the parameters of the first evaluation that met the tracking acceptance
+    (`FIRST_TRACKING_PARAMS`, portable), so time-to-walk can be checked with the full
+    protocol later; later successes do not overwrite it."""
+    path = run_dir / FIRST_TRACKING_PARAMS
+    if jax.process_index() != 0 or path.exists():
+        return
+    keys = ("generation", "training/walltime_s", "training/env_steps")
+    save_params_portable(
+        path,
+        np.asarray(_host_copy(mean)),
+        {k.split("/")[-1]: metrics[k] for k in keys} | {"num_params": int(mean.shape[0])},
+    )
 
 
 def _save_checkpoint(manager, generation, ts, meta) -> None:
