@@ -48,6 +48,9 @@ def test_cli_errors_and_summary(tmp_path, capsys):
     (tmp_path / "run").mkdir()
     np.savez(tmp_path / "run" / "params.npz", params=np.zeros(7))
     assert ev.main([str(tmp_path / "run")]) == 2
+    assert "params.npz" in capsys.readouterr().err
+    assert ev.main([str(tmp_path / "run"), "--params", str(tmp_path / "none.npz")]) == 2
+    assert "no parameter file" in capsys.readouterr().err
     assert ev.largest_survived([0, 10, 20, 30], [False, False, True, False]) == 10.0
     acc = ev.acceptance(
         {
