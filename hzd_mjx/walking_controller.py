@@ -22,7 +22,6 @@ from flax import struct
 from hzd_mjx import policy as pol
 from hzd_mjx.hzd import controller as hzd
 
-
 #: Sign of each policy input [12] under reflection through the sagittal plane (y -> -y):
 #: lateral velocities, roll, yaw and their rates flip.
 OBS_MIRROR_SIGN = np.array([1, -1, 1, -1, 1, -1, -1, 1, -1, -1, 1, -1], np.float32)
