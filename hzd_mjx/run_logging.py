@@ -45,6 +45,12 @@ def read_metrics(run_dir: str | Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
+def meets_tracking(metrics: dict[str, float]) -> bool:
+    """Whether a generation's metrics hold an evaluation that met the tracking acceptance
+    (``eval/meets_tracking`` is 1.0 or 0.0, absent between evaluations)."""
+    return metrics.get("eval/meets_tracking", 0.0) > 0.5
+
+
 def _hms(seconds: float) -> str:
     seconds = int(max(seconds, 0))
     return f"{seconds // 3600:d}:{seconds % 3600 // 60:02d}:{seconds % 60:02d}"
@@ -63,7 +69,7 @@ def format_progress(generation: int, total: int, m: dict[str, float]) -> str:
             f"eval {m['eval/episode_reward']:.2f} (|dv| {m['eval/velocity_error_mps']:.2f} m/s)"
         )
     if "eval/tracking_error_max_mps" in m:
-        met = " MEETS" if m.get("eval/meets_tracking", 0.0) > 0.5 else ""
+        met = " MEETS" if meets_tracking(m) else ""
         parts.append(f"worst steady |dv| {m['eval/tracking_error_max_mps']:.2f} m/s{met}")
     parts.append(f"{m.get('training/sps', 0.0) / 1e3:8.1f} K steps/s")
     parts.append(f"ETA {_hms(m.get('training/eta_s', 0.0))}")

@@ -27,6 +27,7 @@ import numpy as np
 from hzd_mjx.cassie import env as env_lib
 from hzd_mjx.checkpoint import save_params_portable
 from hzd_mjx.es import train as es_train
+from hzd_mjx.run_logging import meets_tracking
 
 #: Named overrides of `default_config()`; flat dotted keys.
 PRESETS: dict[str, dict] = {
@@ -235,7 +236,7 @@ def first_meeting(history: list[dict]) -> dict | None:
     """Generation, wall time (s) and physics steps of the first evaluation with
     ``eval/meets_tracking`` (None if none did): the time-to-walk of a run."""
     for h in history:
-        if h.get("eval/meets_tracking", 0.0) > 0.5:
+        if meets_tracking(h):
             return {
                 "generation": int(h["generation"]),
                 "walltime_s": h["training/walltime_s"],

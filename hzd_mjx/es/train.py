@@ -42,6 +42,7 @@ from hzd_mjx.checkpoint import (
     save_params_portable,
 )
 from hzd_mjx.es.strategy import ESConfig, ESState, OpenES
+from hzd_mjx.run_logging import meets_tracking
 
 
 def default_config() -> ml_collections.ConfigDict:
@@ -391,7 +392,7 @@ def train(
                     _to_host(eval_fn(ts.es_state.mean, jax.random.fold_in(k_eval, gen + 1)))
                 )
             history.append(metrics)
-            if run_dir is not None and metrics.get("eval/meets_tracking", 0.0) > 0.5:
+            if run_dir is not None and meets_tracking(metrics):
                 _save_first_tracking_params(Path(run_dir), ts.es_state.mean, metrics)
             if progress_fn is not None:
                 progress_fn(gen + 1, metrics)
