@@ -70,7 +70,9 @@ def format_progress(generation: int, total: int, m: dict[str, float]) -> str:
         )
     if "eval/tracking_error_max_mps" in m:
         met = " MEETS" if meets_tracking(m) else ""
-        parts.append(f"worst steady |dv| {m['eval/tracking_error_max_mps']:.2f} m/s{met}")
+        fell = int(m.get("eval/falls", 0))
+        fell = f", {fell} eval episode(s) fell" if fell else ""  # a fall makes the error inf
+        parts.append(f"worst steady |dv| {m['eval/tracking_error_max_mps']:.2f} m/s{fell}{met}")
     parts.append(f"{m.get('training/sps', 0.0) / 1e3:8.1f} K steps/s")
     parts.append(f"ETA {_hms(m.get('training/eta_s', 0.0))}")
     return " | ".join(parts)
