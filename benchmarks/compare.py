@@ -399,6 +399,12 @@ def main() -> None:
     parser.add_argument(
         "--horizons", type=int, nargs="*", default=[], help="ticks sweep at --population"
     )
+    parser.add_argument(
+        "--time-budget-s",
+        type=float,
+        default=0.0,
+        help="> 0: start no further sweep point once this much wall time has passed",
+    )
     args = parser.parse_args()
     if args.population < 2 or args.population % 2:
         parser.error("--population must be an even number >= 2 (antithetic pairs)")
@@ -418,21 +424,11 @@ def main() -> None:
     dev = device_name()
     print(f"device {dev}; population {p}, {t} ticks x {env.n_substeps} substeps", flush=True)
 
-    # Ascending populations first (the main one among them), then horizons, then Brax
-    # and the CPU: the peak-memory stat only grows, so the smallest runs go first.
-    by_pop = {}
-    for pop in sorted(set(args.populations) | {p}):
-        by_pop[pop] = _ours_and_raw(env, pop, t)
-        if pop != p:
-            print(f"  P {pop:6d}, {t} ticks: ratio {by_pop[pop]['ratio_to_raw']:.3f}", flush=True)
-    main_row = by_pop[p]
-    pop_rows = [by_pop[pop] for pop in sorted(set(args.populations))]
-    horizon_rows = []
-    for h in sorted(set(args.horizons)):
-        row = main_row if h == t else _ours_and_raw(env, p, h)
-        horizon_rows.append(row)
-        if h != t:
-            print(f"  P {p:6d}, {h} ticks: ratio {row['ratio_to_raw']:.3f}", flush=True)
+    # The main population first, then Brax and the CPU, then the sweeps (ascending), so
+    # that --time-budget-s cuts sweep points, never the comparison itself. The peak-memory
+    # stat only grows: each row says whether its measurement raised it.
+    t_start = time.perf_counter()
+    main_row = _ours_and_raw(env, p, t)
     print(
         f"(1) raw MJX      {_fmt(main_row['raw_mjx_sps'])} steps/s\n"
         f"(2) hzd_mjx ES   {_fmt(main_row['hzd_mjx_sps'])} steps/s "
@@ -500,6 +496,32 @@ def main() -> None:
             f"({cpu['sim_seconds_per_wall_second']:.1f} sim s/s)",
             flush=True,
         )
+
+    skipped = []
+
+    def out_of_time() -> bool:
+        return 0 < args.time_budget_s <= time.perf_counter() - t_start
+
+    by_pop = {p: main_row}
+    for pop in sorted(set(args.populations) - {p}):
+        if out_of_time():
+            skipped.append(f"population {pop}")
+            continue
+        by_pop[pop] = _ours_and_raw(env, pop, t)
+        print(f"  P {pop:6d}, {t} ticks: ratio {by_pop[pop]['ratio_to_raw']:.3f}", flush=True)
+    pop_rows = [by_pop[pop] for pop in sorted(set(args.populations)) if pop in by_pop]
+    horizon_rows = []
+    for h in sorted(set(args.horizons)):
+        if h != t and out_of_time():
+            skipped.append(f"{h} ticks")
+            continue
+        row = main_row if h == t else _ours_and_raw(env, p, h)
+        horizon_rows.append(row)
+        if h != t:
+            print(f"  P {p:6d}, {h} ticks: ratio {row['ratio_to_raw']:.3f}", flush=True)
+    if skipped:
+        print(f"time budget {args.time_budget_s:.0f} s spent; skipped {', '.join(skipped)}")
+    payload["sweep_points_skipped_for_time"] = skipped
 
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     tables = [main_table(payload)]

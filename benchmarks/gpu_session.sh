@@ -4,8 +4,8 @@
 #
 # STAGE: bench   physics_sps and train_sps (raw MJX and the ES generation, populations
 #                1024 / 4096 / 16384, 25 ticks)
-#        compare benchmarks.compare at population 4096 with its population sweep (the raw and
-#                ES functions come from the compilation cache of `bench`) and Brax's ES
+#        compare benchmarks.compare at population 4096 (raw MJX, ours, Brax's ES, C MuJoCo on
+#                all cores), then population and horizon sweeps until SECONDS have passed
 #        levers  benchmarks.levers at population 4096 (triton flag off, fewer solver
 #                iterations, the generation split into its parts)
 #        train   `python -m hzd_mjx.train --preset paper` for SECONDS of training into
@@ -27,8 +27,9 @@ case $stage in
     python -m benchmarks.train_sps --populations 1024 4096 16384 --ticks 25 2>&1 | quiet
     ;;
   compare)
-    python -m benchmarks.compare --population 4096 --ticks 25 \
-      --populations 1024 4096 16384 --brax-epochs 4 2>&1 | quiet
+    python -m benchmarks.compare --population 4096 --ticks 25 --brax-epochs 4 \
+      --populations 256 1024 4096 16384 --horizons 10 25 50 \
+      --time-budget-s ${seconds} 2>&1 | quiet
     ;;
   levers)
     python -m benchmarks.levers --population 4096 --ticks 25 2>&1 | quiet
