@@ -32,7 +32,7 @@ case $stage in
       --time-budget-s ${seconds} 2>&1 | quiet
     ;;
   levers)
-    python -m benchmarks.levers --population 4096 --ticks 25 2>&1 | quiet
+    python -m benchmarks.levers --population 4096 --ticks 25 --time-budget-s ${seconds} 2>&1 | quiet
     ;;
   train)
     run=${RUN_DIR:-runs/paper-gpu}

@@ -24,6 +24,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 
 VARIANTS = ("baseline", "no_triton_gemm", "solver_2_4", "solver_1_2")
 _SOLVER = {"solver_2_4": (2, 4), "solver_1_2": (1, 2)}
@@ -128,6 +129,12 @@ def main() -> None:
     parser.add_argument("--variants", nargs="+", choices=VARIANTS, default=list(VARIANTS))
     parser.add_argument("--worker", choices=VARIANTS, help=argparse.SUPPRESS)
     parser.add_argument("--parts", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument(
+        "--time-budget-s",
+        type=float,
+        default=0.0,
+        help="> 0: start no further variant once this much wall time has passed",
+    )
     args = parser.parse_args()
     if args.population < 2 or args.population % 2:
         parser.error("--population must be an even number >= 2 (antithetic pairs)")
@@ -138,7 +145,12 @@ def main() -> None:
     from benchmarks.common import write_results
 
     rows = []
+    t_start = time.perf_counter()
     for variant in args.variants:
+        if 0 < args.time_budget_s <= time.perf_counter() - t_start:
+            print(f"{variant:15s} skipped: time budget {args.time_budget_s:.0f} s spent")
+            rows.append({"variant": variant, "skipped": "time budget spent"})
+            continue
         row = _run_variant(variant, args)
         rows.append(row)
         if "error" in row:
@@ -150,12 +162,12 @@ def main() -> None:
             f"(compile {g['compile_s']:.0f} s), falls {g['fall_rate']:.3f}",
             flush=True,
         )
-    base = next((r for r in rows if r["variant"] == "baseline" and "error" not in r), None)
+    base = next((r for r in rows if r["variant"] == "baseline" and "generation" in r), None)
     parts = ""
     if base is not None:
         b = base["generation"]["physics_steps_per_s"]
         for r in rows:
-            if "error" not in r:
+            if "generation" in r:
                 r["speed_vs_baseline"] = r["generation"]["physics_steps_per_s"] / b
         gen_s = base["generation"]["generation_s"]
         parts = (
