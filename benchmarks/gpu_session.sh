@@ -6,15 +6,18 @@
 #                1024 / 4096 / 16384, 25 ticks)
 #        compare benchmarks.compare at population 4096 (raw MJX, ours, Brax's ES, C MuJoCo on
 #                all cores), then population and horizon sweeps until SECONDS have passed
-#        levers  benchmarks.levers at population 4096 (triton flag off, fewer solver
+#        sweep   the sweep points compare leaves out first: population 16384 and horizons of
+#                10 / 50 ticks at population 4096 (no Brax, no CPU)
+#        levers  benchmarks.levers at population 4096 (triton GEMM flag on, fewer solver
 #                iterations, the generation split into its parts)
 #        train   `python -m hzd_mjx.train --preset paper` for SECONDS of training into
 #                $RUN_DIR (default runs/paper-gpu), resumed when that run exists (a warm
-#                machine keeps it, or carry it)
+#                machine keeps it, or carry it); $TRAIN_SET adds `--set` overrides to a
+#                new run, e.g. TRAIN_SET="env.policy.alpha_halfwidth_rad=0.4"
 # The JAX compilation cache lives in .jax_cache (git-ignored, kept by a warm machine), so a
 # function compiled by one stage is not compiled again by the next.
 set -o pipefail
-stage=${1:?stage: bench, compare, levers or train}
+stage=${1:?stage: bench, compare, sweep, levers or train}
 seconds=${2:-400}
 source benchmarks/gpu_env.sh || exit 1
 export JAX_COMPILATION_CACHE_DIR=$PWD/.jax_cache
@@ -31,6 +34,10 @@ case $stage in
       --populations 256 1024 4096 16384 --horizons 10 25 50 \
       --time-budget-s ${seconds} 2>&1 | quiet
     ;;
+  sweep)
+    python -m benchmarks.compare --population 4096 --ticks 25 --skip-brax --skip-cpu \
+      --populations 4096 16384 --horizons 10 25 50 --time-budget-s ${seconds} 2>&1 | quiet
+    ;;
   levers)
     python -m benchmarks.levers --population 4096 --ticks 25 --time-budget-s ${seconds} 2>&1 | quiet
     ;;
@@ -40,6 +47,7 @@ case $stage in
       args=(--resume $run)
     else
       args=(--preset paper --run-dir $run)
+      for kv in ${TRAIN_SET:-}; do args+=(--set "$kv"); done
     fi
     timeout $((seconds + 110)) python -m hzd_mjx.train "${args[@]}" \
       --set train.max_wall_time_s=$seconds 2>&1 | quiet | tee $OUT/train.log

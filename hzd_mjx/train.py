@@ -57,6 +57,10 @@ PRESETS: dict[str, dict] = {
         "train.checkpoint_every": 5,
         "env.command.resample_times_s": (1.5,),
         "train.domain_randomization": True,
+        # Each antithetic pair on its own two episodes: 512 command / randomisation draws a
+        # generation instead of 2 (with one draw a generation, the in-training tracking
+        # error wandered between 0.15 and 0.28 m/s from generation 40 to 142).
+        "train.episode_keys": "pair",
     },
 }
 DEFAULT_PRESET = "small"
@@ -131,12 +135,22 @@ def parse_sets(sets: list[str]) -> dict:
     return out
 
 
+#: Keys added after runs were already checkpointed, with the value that means what the
+#: code did before the key existed: left out of the fingerprint at that value, so an older
+#: run still resumes.
+ADDED_KEYS_OLD_BEHAVIOUR = {"train.episode_keys": "generation"}
+
+
 def _fingerprinted(cfg_dict: dict) -> dict:
     """The part of the config that must match for a resume."""
     out = json.loads(json.dumps(cfg_dict))
     for key in RESUMABLE_KEYS:
         section, leaf = key.split(".")
         out[section].pop(leaf, None)
+    for key, old in ADDED_KEYS_OLD_BEHAVIOUR.items():
+        section, leaf = key.split(".")
+        if out[section].get(leaf) == old:
+            out[section].pop(leaf)
     return out
 
 

@@ -150,3 +150,55 @@ def test_eval_reports_tracking_and_keeps_first_meeting_params(tmp_path):
     summary = cli.run(cfg, tmp_path / "strict", quiet=True)
     assert summary["first_meets_tracking"] is None
     assert not (tmp_path / "strict" / es_train.FIRST_TRACKING_PARAMS).exists()
+
+
+def test_member_episode_keys_pair_members_share_and_pairs_differ():
+    key = jax.random.PRNGKey(3)
+    pop, episodes = 8, 2
+    pair_of_member = jnp.arange(pop) % (pop // 2)
+    gen = np.asarray(es_train.member_episode_keys(key, pair_of_member, episodes, "generation"))
+    pair = np.asarray(es_train.member_episode_keys(key, pair_of_member, episodes, "pair"))
+    assert gen.shape == pair.shape == (pop * episodes, 2)
+    gen, pair = gen.reshape(pop, episodes, 2), pair.reshape(pop, episodes, 2)
+    assert all(np.array_equal(gen[0], gen[m]) for m in range(pop))
+    assert not np.array_equal(gen[0, 0], gen[0, 1])  # a member's episodes differ
+    for j in range(pop // 2):
+        assert np.array_equal(pair[j], pair[j + pop // 2])  # antithetic partners share
+    assert len({pair[j].tobytes() for j in range(pop // 2)}) == pop // 2  # pairs differ
+    # A device holding pairs 2..3 gets the keys the single-device layout gives them.
+    own = jnp.array([2, 3])
+    local = np.asarray(
+        es_train.member_episode_keys(key, jnp.concatenate([own, own]), episodes, "pair")
+    ).reshape(4, episodes, 2)
+    np.testing.assert_array_equal(local, pair[[2, 3, 6, 7]])
+    with pytest.raises(ValueError, match="episode_keys"):
+        es_train.member_episode_keys(key, pair_of_member, episodes, "member")
+
+
+def test_pair_episode_keys_give_pairs_different_tasks(env):
+    """With σ tiny, members differ only by their episodes: one task per generation gives
+    (nearly) equal fitness, one task per pair spreads it."""
+    spreads = {}
+    for mode in ("generation", "pair"):
+        cfg = _tiny_config(1)
+        cli.apply_overrides(
+            cfg,
+            {"train.sigma": 1e-6, "train.episode_keys": mode, "train.domain_randomization": True},
+        )
+        _, _, history = es_train.train(env, cfg.train)
+        spreads[mode] = history[0]["es/fitness_max"] - history[0]["es/fitness_min"]
+    assert spreads["generation"] < 1e-3
+    assert spreads["pair"] > 100 * max(spreads["generation"], 1e-6)
+
+
+def test_runs_from_before_episode_keys_still_resume():
+    """A checkpoint whose config predates `train.episode_keys` has the fingerprint of today's
+    config at the old behaviour ("generation"), and not of "pair"."""
+    now = cli.build_config("paper", []).to_dict()
+    before = json.loads(json.dumps(now))
+    before["train"].pop("episode_keys")
+    now["train"]["episode_keys"] = "generation"
+    assert cli._fingerprinted(before) == cli._fingerprinted(now)
+    now["train"]["episode_keys"] = "pair"
+    assert cli._fingerprinted(before) != cli._fingerprinted(now)
+    assert cli.build_config("paper", []).train.episode_keys == "pair"

@@ -72,6 +72,7 @@ from hzd_mjx.es.train import (
     _batched,
     generation_metrics,
     make_rollout_fn,
+    member_episode_keys,
 )
 
 AXIS = "pop"
@@ -215,8 +216,9 @@ def make_sharded_generation_fn(
         delta = es_cfg.sigma * noise
         members = jnp.concatenate([mean + delta, mean - delta], axis=0)  # [2K, D]
         members = jnp.repeat(members, episodes, axis=0)
-        ep_keys = jax.random.split(k_env, episodes)
-        keys = jnp.tile(ep_keys, (2 * k, 1))
+        keys = member_episode_keys(
+            k_env, jnp.concatenate([own_pairs, own_pairs]), episodes, str(cfg.episode_keys)
+        )
         out = batched(members, keys)  # dict of [2K E, ...]
         out = jax.tree.map(lambda x: _gather_global(x, k * episodes), out)  # [P E, ...]
 

@@ -67,6 +67,11 @@ def default_config() -> ml_collections.ConfigDict:
     cfg.max_wall_time_s = 0.0  # >0: stop (checkpoint, outputs) once this process trained so long
     cfg.num_devices = 0  # 0: shard the population over every device; n: the first n
     cfg.domain_randomization = False  # draw friction/masses/damping/springs per episode
+    # Who shares episodes (command sequence, domain randomisation, initial noise):
+    # "generation": every member runs the same `episodes_per_member` episodes (one task
+    # sample per generation); "pair": each antithetic pair runs its own episodes, shared by
+    # its two members (P/2 task samples per generation). See `member_episode_keys`.
+    cfg.episode_keys = "generation"
     cfg.lock()
     return cfg
 
@@ -209,6 +214,31 @@ def make_strategy(cfg: ml_collections.ConfigDict) -> OpenES:
     )
 
 
+EPISODE_KEY_MODES = ("generation", "pair")
+
+
+def member_episode_keys(
+    key: jax.Array, pair_of_member: jax.Array, episodes: int, mode: str
+) -> jax.Array:
+    """Episode keys [M * episodes, 2] for members [M] whose antithetic pairs are given.
+
+    Member ``m`` runs rows ``m * episodes ..`` (the layout of ``jnp.repeat(members,
+    episodes, 0)``). Both modes are common random numbers within a pair, so the two members
+    of a pair are compared on the same episodes: with ``mode="generation"`` every member gets
+    ``split(key, episodes)``; with ``mode="pair"`` pair ``j`` gets ``split(fold_in(key, j),
+    episodes)``, which depends on the global pair index only (the same keys on any number
+    of devices).
+    """
+    if mode == "generation":
+        return jnp.tile(jax.random.split(key, episodes), (pair_of_member.shape[0], 1))
+    if mode == "pair":
+        per_member = jax.vmap(lambda j: jax.random.split(jax.random.fold_in(key, j), episodes))(
+            pair_of_member
+        )
+        return per_member.reshape(-1, per_member.shape[-1])
+    raise ValueError(f"train.episode_keys must be one of {EPISODE_KEY_MODES}, got {mode!r}")
+
+
 def make_generation_fn(env, spec: PolicySpec, strategy: OpenES, cfg) -> Callable:
     """generation(train_state) -> (train_state, metrics); jit it once."""
     pop = int(cfg.population_size)
@@ -217,15 +247,15 @@ def make_generation_fn(env, spec: PolicySpec, strategy: OpenES, cfg) -> Callable
         env, spec, int(cfg.episode_length_ticks), bool(cfg.domain_randomization)
     )
     batched = _batched(rollout, int(cfg.chunk_size), pop * episodes)
+    key_mode = str(cfg.episode_keys)
 
     def generation(ts: TrainState):
         key, k_ask, k_env = jax.random.split(ts.key, 3)
         population, noise = strategy.ask(k_ask, ts.es_state)
         members = jnp.repeat(population, episodes, axis=0)
-        # The same episode keys for every member of a generation: antithetic pairs and
-        # ranks then compare parameters, not luck (common random numbers).
-        ep_keys = jax.random.split(k_env, episodes)
-        keys = jnp.tile(ep_keys, (pop, 1))
+        # Member j and H + j form pair j (strategy layout).
+        pair_of_member = jnp.arange(pop) % (pop // 2)
+        keys = member_episode_keys(k_env, pair_of_member, episodes, key_mode)
         out = batched(members, keys)
         fitness = out["return"].reshape(pop, episodes).mean(axis=1)
         es_state, es_metrics = strategy.tell(ts.es_state, noise, fitness)
@@ -474,3 +504,7 @@ def validate_config(cfg) -> None:
         raise ValueError(f"train.sigma must be positive, got {cfg.sigma}")
     if int(cfg.chunk_size) < 0:
         raise ValueError(f"train.chunk_size must be >= 0, got {cfg.chunk_size}")
+    if str(cfg.episode_keys) not in EPISODE_KEY_MODES:
+        raise ValueError(
+            f"train.episode_keys must be one of {EPISODE_KEY_MODES}, got {cfg.episode_keys!r}"
+        )
