@@ -72,7 +72,19 @@ def format_progress(generation: int, total: int, m: dict[str, float]) -> str:
         met = " MEETS" if meets_tracking(m) else ""
         fell = int(m.get("eval/falls", 0))
         fell = f", {fell} eval episode(s) fell" if fell else ""  # a fall makes the error inf
-        parts.append(f"worst steady |dv| {m['eval/tracking_error_max_mps']:.2f} m/s{fell}{met}")
+        where = ""
+        if "eval/worst_command_vx_mps" in m and not fell:
+            where = (
+                f" at ({m['eval/worst_command_vx_mps']:+.2f}, "
+                f"{m['eval/worst_command_vy_mps']:+.2f})"
+            )
+        within = ""
+        if "eval/commands_within_tolerance" in m:
+            within = f", {int(m['eval/commands_within_tolerance'])} within tolerance"
+        parts.append(
+            f"worst steady |dv| {m['eval/tracking_error_max_mps']:.2f} m/s{where}{within}"
+            f"{fell}{met}"
+        )
     parts.append(f"{m.get('training/sps', 0.0) / 1e3:8.1f} K steps/s")
     parts.append(f"ETA {_hms(m.get('training/eta_s', 0.0))}")
     return " | ".join(parts)

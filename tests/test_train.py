@@ -10,6 +10,7 @@ import pytest
 from hzd_mjx import train as cli
 from hzd_mjx.checkpoint import CheckpointError, load_params_portable
 from hzd_mjx.es import train as es_train
+from hzd_mjx.run_logging import format_progress
 
 TINY = {
     "train.population_size": 4,
@@ -141,6 +142,16 @@ def test_eval_reports_tracking_and_keeps_first_meeting_params(tmp_path):
     err = rows[-1]["eval/tracking_error_max_mps"]
     assert np.isfinite(err) and 0.0 < err < 10.0 and rows[-1]["eval/falls"] == 0
     assert rows[-1]["eval/meets_tracking"] == 1.0
+    last = rows[-1]
+    per_axis = (last["eval/tracking_error_max_vx_mps"], last["eval/tracking_error_max_vy_mps"])
+    assert max(per_axis) == err
+    assert last["eval/commands_within_tolerance"] == 2  # both of TINY's eval commands
+    assert (last["eval/worst_command_vx_mps"], last["eval/worst_command_vy_mps"]) in {
+        (0.0, 0.0),
+        (0.5, 0.0),
+    }
+    line = format_progress(2, 2, last)
+    assert "within tolerance" in line and "MEETS" in line
     first = summary["first_meets_tracking"]
     assert first["generation"] == 2 and first["env_steps"] == rows[-1]["training/env_steps"]
     snap, meta = load_params_portable(tmp_path / "loose" / es_train.FIRST_TRACKING_PARAMS)

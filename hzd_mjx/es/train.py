@@ -289,7 +289,9 @@ def make_eval_fn(env, spec: PolicySpec, cfg) -> Callable:
     Each command is held for `eval_episode_length_ticks` on the nominal model. Besides the
     mean reward, falls and velocity error, the steady-state tracking error of every command
     over the second half of the episode (`make_rollout_fn`'s ``tracking_abs_error_mps``)
-    gives ``eval/tracking_error_max_mps`` (worst command and axis) and
+    gives ``eval/tracking_error_max_mps`` (worst command and axis; per axis
+    ``eval/tracking_error_max_v{x,y}_mps``; the worst command
+    ``eval/worst_command_v{x,y}_mps``; ``eval/commands_within_tolerance``) and
     ``eval/meets_tracking`` (1 when no episode fell and that worst error is at most
     `tracking_tolerance_mps`: the issue's tracking acceptance, on the training model).
     """
@@ -302,8 +304,16 @@ def make_eval_fn(env, spec: PolicySpec, cfg) -> Callable:
         keys = jax.random.split(key, commands.shape[0])
         out = jax.vmap(lambda k, cmd: rollout(flat_params, k, cmd))(keys, commands)
         falls = jnp.sum(out["fell"].astype(jnp.float32))
-        worst = jnp.max(out["tracking_abs_error_mps"])
+        err = out["tracking_abs_error_mps"]  # [C, 2]
+        worst = jnp.max(err)
+        per_command = jnp.max(err, axis=1)  # [C]
+        worst_command = commands[jnp.argmax(per_command)]
         return {
+            "eval/tracking_error_max_vx_mps": jnp.max(err[:, 0]),
+            "eval/tracking_error_max_vy_mps": jnp.max(err[:, 1]),
+            "eval/commands_within_tolerance": jnp.sum(per_command <= tolerance),
+            "eval/worst_command_vx_mps": worst_command[0],
+            "eval/worst_command_vy_mps": worst_command[1],
             "eval/episode_reward": jnp.mean(out["return"]),
             "eval/episode_length_ticks": jnp.mean(out["length"]),
             "eval/fall_rate": jnp.mean(out["fell"].astype(jnp.float32)),
