@@ -294,6 +294,13 @@ def make_parser() -> argparse.ArgumentParser:
         f"(only {', '.join(RESUMABLE_KEYS)} may be changed with --set)",
     )
     parser.add_argument(
+        "--init-params",
+        type=Path,
+        metavar="PARAMS_NPZ",
+        help="start ES from this policy (a run's or experiment's params.npz) instead of the "
+        "nominal gait; the same as --set train.init_params=PATH",
+    )
+    parser.add_argument(
         "--print-config", action="store_true", help="print the resolved config and exit"
     )
     parser.add_argument("--quiet", action="store_true", help="no per-generation progress lines")
@@ -334,6 +341,8 @@ def main(argv: list[str] | None = None) -> int:
     initialize_distributed(args.coordinator, args.num_processes, args.process_id)
     try:
         if args.resume is not None:
+            if args.init_params is not None:
+                raise ValueError("--init-params starts a new run; --resume keeps its own start")
             cfg = load_run_config(args.resume)
             sets = parse_sets(args.sets)
             bad = sorted(set(sets) - set(RESUMABLE_KEYS))
@@ -345,7 +354,10 @@ def main(argv: list[str] | None = None) -> int:
             apply_overrides(cfg, sets)
             run_dir = args.resume
         else:
-            cfg = build_config(args.preset, args.sets)
+            sets = list(args.sets)
+            if args.init_params is not None:
+                sets.append(f"train.init_params={args.init_params}")
+            cfg = build_config(args.preset, sets)
             run_dir = args.run_dir or Path("runs") / (
                 f"{args.preset}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
             )

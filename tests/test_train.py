@@ -1,6 +1,7 @@
 """The ES trainer on the tiny Cassie config: updates, exact resume, CLI errors."""
 
 import json
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -213,3 +214,23 @@ def test_runs_from_before_episode_keys_still_resume():
     now["train"]["episode_keys"] = "pair"
     assert cli._fingerprinted(before) != cli._fingerprinted(now)
     assert cli.build_config("paper", []).train.episode_keys == "pair"
+
+
+def test_init_params_starts_es_from_a_shipped_policy(env, tmp_path, capsys):
+    shipped = Path(__file__).resolve().parents[1] / "experiments/paper_h100_mirror_5min/params.npz"
+    start, _ = load_params_portable(shipped, expected_dim=5069)
+    cfg = _tiny_config(1)
+    cli.apply_overrides(cfg, {"train.init_params": str(shipped)})
+    _, params, _ = es_train.train(env, cfg.train)
+    _, nominal = es_train.make_policy_spec(env, jax.random.PRNGKey(int(cfg.train.seed)))
+    # One Adam step moves each parameter by about the learning rate, not back to nominal.
+    assert np.max(np.abs(np.asarray(params) - start)) < 0.05
+    assert np.max(np.abs(np.asarray(params) - np.asarray(nominal))) > 1.0
+
+    wrong = tmp_path / "wrong.npz"
+    np.savez(wrong, params=np.zeros(7, np.float32), meta_json=np.array("{}"))
+    cli.apply_overrides(cfg, {"train.init_params": str(wrong)})
+    with pytest.raises(ValueError, match=r"shape \(7,\), expected \(5069,\)"):
+        es_train.train(env, cfg.train)
+    code = cli.main(["--init-params", str(tmp_path / "missing.npz"), "--print-config"])
+    assert code == 2 and "no parameter file" in capsys.readouterr().err

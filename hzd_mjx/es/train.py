@@ -72,6 +72,9 @@ def default_config() -> ml_collections.ConfigDict:
     # sample per generation); "pair": each antithetic pair runs its own episodes, shared by
     # its two members (P/2 task samples per generation). See `member_episode_keys`.
     cfg.episode_keys = "generation"
+    # A params.npz (save_params_portable) to start the ES mean from instead of the nominal
+    # gait, e.g. a shipped policy to fine-tune; "" starts from the nominal gait.
+    cfg.init_params = ""
     cfg.lock()
     return cfg
 
@@ -360,6 +363,13 @@ def train(
     key = jax.random.PRNGKey(int(cfg.seed))
     k_init, k_train, k_eval = jax.random.split(key, 3)
     spec, theta0 = make_policy_spec(environment, k_init)
+    if str(cfg.init_params):
+        from hzd_mjx.checkpoint import load_params_portable
+
+        start, _ = load_params_portable(cfg.init_params, expected_dim=int(theta0.shape[0]))
+        if not np.all(np.isfinite(start)):
+            raise CheckpointError(f"train.init_params {cfg.init_params}: non-finite parameters")
+        theta0 = jnp.asarray(start, jnp.float32)
     strategy = make_strategy(cfg)
     ts = init_train_state(k_train, theta0, strategy)
     stored_config = full_config if full_config is not None else cfg.to_dict()
@@ -514,6 +524,8 @@ def validate_config(cfg) -> None:
         raise ValueError(f"train.sigma must be positive, got {cfg.sigma}")
     if int(cfg.chunk_size) < 0:
         raise ValueError(f"train.chunk_size must be >= 0, got {cfg.chunk_size}")
+    if str(cfg.init_params) and not Path(str(cfg.init_params)).is_file():
+        raise ValueError(f"train.init_params: no parameter file at {cfg.init_params}")
     if str(cfg.episode_keys) not in EPISODE_KEY_MODES:
         raise ValueError(
             f"train.episode_keys must be one of {EPISODE_KEY_MODES}, got {cfg.episode_keys!r}"
