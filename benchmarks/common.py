@@ -84,3 +84,12 @@ def write_results(name: str, payload: dict, summary_line: str) -> Path:
             f"{v['mujoco']}): {summary_line} [{path.name}]\n"
         )
     return path
+
+
+def set_solver_iterations(env, iterations: int, ls_iterations: int) -> None:
+    """Give `env` (a `CassieWalk`) these Newton / line-search iterations, in its MuJoCo
+    model and in the MJX model built from it."""
+    from mujoco import mjx
+
+    env.mj_model.opt.iterations, env.mj_model.opt.ls_iterations = iterations, ls_iterations
+    env.mjx_model = mjx.put_model(env.mj_model)

@@ -34,17 +34,15 @@ _TRITON_FLAG = "--xla_gpu_triton_gemm_any=true"
 def _worker(variant: str, population: int, ticks: int, parts: bool) -> dict:
     import jax
     import jax.numpy as jnp
-    from mujoco import mjx
 
-    from benchmarks.common import timed
+    from benchmarks.common import set_solver_iterations, timed
     from benchmarks.physics_sps import raw_mjx_sps
     from benchmarks.train_sps import generation_sps
     from hzd_mjx.cassie.env import make_env
 
     env = make_env()
     if variant in _SOLVER:
-        env.mj_model.opt.iterations, env.mj_model.opt.ls_iterations = _SOLVER[variant]
-        env.mjx_model = mjx.put_model(env.mj_model)
+        set_solver_iterations(env, *_SOLVER[variant])
     out = {
         "variant": variant,
         "xla_flags": os.environ.get("XLA_FLAGS", ""),

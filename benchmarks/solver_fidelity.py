@@ -24,20 +24,14 @@ SETTINGS = ((4, 8), (8, 16), (2, 4), (1, 2))
 
 
 def _track(run_dir: Path, params: np.ndarray, iterations: int, ls_iterations: int) -> dict:
-    from mujoco import mjx
-
+    from benchmarks.common import set_solver_iterations
     from hzd_mjx import evaluate as ev
 
     policy = ev._Policy(run_dir, params)
-    policy.env.mj_model.opt.iterations = iterations
-    policy.env.mj_model.opt.ls_iterations = ls_iterations
-    policy.env.mjx_model = mjx.put_model(policy.env.mj_model)
+    set_solver_iterations(policy.env, iterations, ls_iterations)
     proto = ev.Protocol()
     dt = policy.env.dt
-    cmds = [(vx, vy) for vx in proto.tracking_vx for vy in proto.tracking_vy]
-    commands = np.stack([ev._constant(c, proto.tracking_seconds, dt) for c in cmds])
-    rec = ev.run_mjx(policy, commands, np.zeros(commands.shape[:2] + (3,), np.float32))
-    rows = ev.tracking_errors(rec, commands, dt, proto.steady_state_from_s)
+    cmds, rec, rows = ev.run_tracking(lambda c, f: ev.run_mjx(policy, c, f), proto, dt)
     # Steady-state mean velocity per command [21, 2] (m/s): the last 10 s of each episode.
     steady = rec["velocity"][:, int(proto.steady_state_from_s / dt) :].mean(axis=1)
     return {

@@ -352,6 +352,19 @@ def _push_forces(direction, magnitude, proto: Protocol, dt):
     return f
 
 
+def run_tracking(sim, proto: Protocol, dt: float) -> tuple[list, dict, list[dict]]:
+    """The tracking protocol: one constant-command episode per grid command, no force.
+
+    `sim(commands [B, T, 2], forces [B, T, 3]) -> records` is an engine's batch runner.
+    Returns (grid commands [(vx, vy)] in m/s, vx outer and vy inner; the records; their
+    `tracking_errors` rows, in the same order).
+    """
+    cmds = [(vx, vy) for vx in proto.tracking_vx for vy in proto.tracking_vy]
+    commands = np.stack([_constant(cm, proto.tracking_seconds, dt) for cm in cmds])
+    rec = sim(commands, np.zeros(commands.shape[:2] + (3,), np.float32))
+    return cmds, rec, tracking_errors(rec, commands, dt, proto.steady_state_from_s)
+
+
 def evaluate_engine(engine: str, policy: _Policy, proto: Protocol, out_dir: Path, log) -> dict:
     dt = policy.env.dt
     if engine == "mjx":
@@ -364,10 +377,7 @@ def evaluate_engine(engine: str, policy: _Policy, proto: Protocol, out_dir: Path
     t0 = time.perf_counter()
 
     # 1. tracking
-    cmds = [(vx, vy) for vx in proto.tracking_vx for vy in proto.tracking_vy]
-    commands = np.stack([_constant(cm, proto.tracking_seconds, dt) for cm in cmds])
-    rec = sim(commands, np.zeros(commands.shape[:2] + (3,), np.float32))
-    rows = tracking_errors(rec, commands, dt, proto.steady_state_from_s)
+    cmds, rec, rows = run_tracking(sim, proto, dt)
     result["tracking"] = rows
     result["falls"] = int(sum(r["fell"] for r in rows))
     result["tracking_abs_error_max_mps"] = float(max(r["max_abs_error_mps"] for r in rows))

@@ -39,6 +39,7 @@ from hzd_mjx.checkpoint import (
     CheckpointError,
     CheckpointManager,
     config_fingerprint,
+    load_params_portable,
     save_params_portable,
 )
 from hzd_mjx.es.strategy import ESConfig, ESState, OpenES
@@ -364,8 +365,6 @@ def train(
     k_init, k_train, k_eval = jax.random.split(key, 3)
     spec, theta0 = make_policy_spec(environment, k_init)
     if str(cfg.init_params):
-        from hzd_mjx.checkpoint import load_params_portable
-
         start, _ = load_params_portable(cfg.init_params, expected_dim=int(theta0.shape[0]))
         if not np.all(np.isfinite(start)):
             raise CheckpointError(f"train.init_params {cfg.init_params}: non-finite parameters")
