@@ -138,7 +138,7 @@ def parse_sets(sets: list[str]) -> dict:
 #: Keys added after runs were already checkpointed, with the value that means what the
 #: code did before the key existed: left out of the fingerprint at that value, so an older
 #: run still resumes.
-ADDED_KEYS_OLD_BEHAVIOUR = {"train.episode_keys": "generation"}
+ADDED_KEYS_OLD_BEHAVIOUR = {"train.episode_keys": "generation", "train.init_params": ""}
 
 
 def _fingerprinted(cfg_dict: dict) -> dict:

@@ -203,15 +203,19 @@ def test_pair_episode_keys_give_pairs_different_tasks(env):
     assert spreads["pair"] > 100 * max(spreads["generation"], 1e-6)
 
 
-def test_runs_from_before_episode_keys_still_resume():
-    """A checkpoint whose config predates `train.episode_keys` has the fingerprint of today's
-    config at the old behaviour ("generation"), and not of "pair"."""
+def test_runs_from_before_added_keys_still_resume():
+    """A checkpoint whose config predates `train.episode_keys` and `train.init_params` has the
+    fingerprint of today's config at the old behaviour ("generation", ""), not of others."""
     now = cli.build_config("paper", []).to_dict()
     before = json.loads(json.dumps(now))
     before["train"].pop("episode_keys")
+    before["train"].pop("init_params")
     now["train"]["episode_keys"] = "generation"
     assert cli._fingerprinted(before) == cli._fingerprinted(now)
     now["train"]["episode_keys"] = "pair"
+    assert cli._fingerprinted(before) != cli._fingerprinted(now)
+    now["train"]["episode_keys"] = "generation"
+    now["train"]["init_params"] = "experiments/paper_h100_mirror_5min/params.npz"
     assert cli._fingerprinted(before) != cli._fingerprinted(now)
     assert cli.build_config("paper", []).train.episode_keys == "pair"
 
