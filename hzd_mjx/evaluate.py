@@ -50,6 +50,7 @@ from hzd_mjx.cassie.env import CassieWalk, default_config
 from hzd_mjx.cassie.model import load_mj_model
 from hzd_mjx.checkpoint import load_params_portable
 from hzd_mjx.es import train as es_train
+from hzd_mjx.lineage import params_provenance
 from hzd_mjx.plots import plot_limit_cycle, plot_push, plot_tracking
 from hzd_mjx.walking_controller import make_walking_controller
 
@@ -552,21 +553,15 @@ def main(argv=None) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
     proto = QUICK if args.quick else Protocol()
     summary: dict = {"protocol": dataclasses.asdict(proto)}
-    train_summary = run_dir / "summary.json"
-    if train_summary.is_file():
-        s = json.loads(train_summary.read_text())
-        summary.update(
-            {k: s.get(k) for k in ("train_wall_time_s", "train_device", "train_samples")}
-        )
-    else:
+    if args.nominal:
         summary.update({"train_wall_time_s": None, "train_device": None, "train_samples": None})
+    else:
+        # Totals over every stage behind the file: a fine-tuned policy counts its pretraining.
+        prov = params_provenance(params_path)
+        summary.update({k: prov[k] for k in ("train_wall_time_s", "train_device", "train_samples")})
+        summary["train_stages"] = prov["stages"]
     if args.params is not None:
-        # A snapshot taken during training (params_first_tracking.npz) knows when it was taken.
         summary["params_file"] = str(args.params)
-        if "walltime_s" in params_meta:
-            summary["train_wall_time_s"] = params_meta["walltime_s"]
-        if "env_steps" in params_meta:
-            summary["train_samples"] = params_meta["env_steps"]
         if "generation" in params_meta:
             summary["train_generation"] = params_meta["generation"]
     for engine in args.engines:

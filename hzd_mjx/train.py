@@ -1,7 +1,8 @@
 """Train an HZD walking policy for Cassie with Evolution Strategies.
 
     python -m hzd_mjx.train                          # preset "small": a CPU laptop, minutes
-    python -m hzd_mjx.train --preset paper           # the GPU run
+    python -m hzd_mjx.train --preset paper           # the GPU run, stage 1
+    python -m hzd_mjx.train --preset paper_tracking --init-params RUN_DIR/params.npz  # stage 2
     python -m hzd_mjx.train --set train.population_size=64 --set env.push.probability=0.5
     python -m hzd_mjx.train --resume runs/small-20261213-101500
 
@@ -63,6 +64,20 @@ PRESETS: dict[str, dict] = {
         "train.episode_keys": "pair",
     },
 }
+#: Stage 2 of the GPU recipe: fine-tune a `paper` policy (--init-params) for steady-state
+#: tracking. After 209 generations of `paper` (946 s on an H200) the worst in-training error
+#: sat at 0.13-0.20 m/s; with 5 s episodes, one command change at 2.5 s and a velocity
+#: kernel of 0.12 m/s instead of 0.25 (an error of 0.1 m/s now costs half the term, not a
+#: seventh), all 21 commands were within 0.1 m/s after 20 more generations (162 s).
+PRESETS["paper_tracking"] = {
+    **PRESETS["paper"],
+    "train.num_generations": 60,
+    "train.episode_length_ticks": 250,
+    "env.command.resample_times_s": (2.5,),
+    "env.reward.velocity_sigma_mps": 0.12,
+}
+#: Presets that only make sense from a trained policy.
+FINE_TUNING_PRESETS = ("paper_tracking",)
 DEFAULT_PRESET = "small"
 #: Keys that may change on --resume (they do not alter what has been computed so far).
 RESUMABLE_KEYS = ("train.num_generations", "train.max_wall_time_s")
@@ -203,6 +218,12 @@ def run(cfg: ml_collections.ConfigDict, run_dir: Path, resume: bool = False, qui
             f"{total} generations -> {run_dir}",
             flush=True,
         )
+    pretraining = None
+    if str(cfg.train.init_params):
+        from hzd_mjx.lineage import params_provenance
+
+        # Read before training: what trained the starting policy (for total time-to-walk).
+        pretraining = params_provenance(cfg.train.init_params)
     t0 = time.perf_counter()
     try:
         make_policy, params, history = es_train.train(
@@ -226,6 +247,11 @@ def run(cfg: ml_collections.ConfigDict, run_dir: Path, resume: bool = False, qui
         {"config": cfg_dict, "generation": done, "num_params": int(params.shape[0])},
     )
     plots.training_curve(history, run_dir / "training_curve.png")
+    plots.tracking_progress(
+        _stage_histories(pretraining) + [(run_dir.name, history)],
+        float(cfg.train.tracking_tolerance_mps),
+        run_dir / "tracking_progress.png",
+    )
     last = history[-1] if history else {}
     summary = {
         "train_wall_time_s": last.get("training/walltime_s", wall),
@@ -242,8 +268,51 @@ def run(cfg: ml_collections.ConfigDict, run_dir: Path, resume: bool = False, qui
         "jax": jax.__version__,
         "date": datetime.now().isoformat(timespec="seconds"),
     }
+    if pretraining is not None:
+        add_pretraining(summary, pretraining)
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
+
+
+def _stage_histories(pretraining: dict | None) -> list[tuple[str, list[dict]]]:
+    """The metrics of the earlier stages up to the generation each handed on (those whose
+    run directory is still readable)."""
+    from hzd_mjx.run_logging import read_metrics
+
+    out = []
+    for stage in (pretraining or {}).get("stages", []):
+        try:
+            rows = read_metrics(stage["run_dir"])
+        except (FileNotFoundError, ValueError):
+            continue
+        last = stage.get("generation")
+        out.append(
+            (
+                Path(stage["run_dir"]).name,
+                [r for r in rows if last is None or r["generation"] <= last],
+            )
+        )
+    return out
+
+
+def add_pretraining(summary: dict, pretraining: dict) -> None:
+    """Adds to a fine-tuning run's summary what trained its starting policy
+    (`lineage.params_provenance`) and the totals over all stages: ``total_train_wall_time_s``,
+    ``total_train_samples`` and, in ``first_meets_tracking``, ``total_walltime_s`` and
+    ``total_env_steps`` (None where an earlier stage is unknown)."""
+    summary["pretraining"] = pretraining
+
+    def plus(earlier, this):
+        return None if earlier is None or this is None else float(earlier + this)
+
+    summary["total_train_wall_time_s"] = plus(
+        pretraining["train_wall_time_s"], summary["train_wall_time_s"]
+    )
+    summary["total_train_samples"] = plus(pretraining["train_samples"], summary["train_samples"])
+    first = summary.get("first_meets_tracking")
+    if first is not None:
+        first["total_walltime_s"] = plus(pretraining["train_wall_time_s"], first["walltime_s"])
+        first["total_env_steps"] = plus(pretraining["train_samples"], first["env_steps"])
 
 
 def first_meeting(history: list[dict]) -> dict | None:
@@ -358,6 +427,11 @@ def main(argv: list[str] | None = None) -> int:
             if args.init_params is not None:
                 sets.append(f"train.init_params={args.init_params}")
             cfg = build_config(args.preset, sets)
+            if args.preset in FINE_TUNING_PRESETS and not str(cfg.train.init_params):
+                raise ValueError(
+                    f"preset {args.preset!r} fine-tunes a trained policy: give --init-params "
+                    "RUN_DIR/params.npz (e.g. of a --preset paper run)"
+                )
             run_dir = args.run_dir or Path("runs") / (
                 f"{args.preset}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
             )

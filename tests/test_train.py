@@ -91,6 +91,8 @@ def test_cli_rejects_unknown_keys_and_bad_values(capsys):
     assert cli.main(["--set", "env.command.vx_range_mps=(1.0, -1.0)", "--print-config"]) == 2
     assert "vx_range_mps" in capsys.readouterr().err
     assert cli.main(["--set", "noequals"]) == 2
+    assert cli.main(["--preset", "paper_tracking", "--print-config"]) == 2
+    assert "fine-tunes a trained policy: give --init-params" in capsys.readouterr().err
     with pytest.raises(SystemExit) as exit_info:
         cli.main(["--help"])
     assert exit_info.value.code == 0
@@ -231,6 +233,15 @@ def test_init_params_starts_es_from_a_shipped_policy(env, tmp_path, capsys):
     assert np.max(np.abs(np.asarray(params) - start)) < 0.05
     assert np.max(np.abs(np.asarray(params) - np.asarray(nominal))) > 1.0
 
+    # Run through the CLI's run(), the summary counts the shipped policy's own training.
+    summary = cli.run(cfg, tmp_path / "finetune", quiet=True)
+    stage = summary["pretraining"]["stages"][-1]
+    assert stage["run_dir"].endswith("paper_h100_mirror_5min") and stage["generation"] == 52
+    assert summary["total_train_wall_time_s"] == pytest.approx(
+        293.239935516 + summary["train_wall_time_s"]
+    )
+    assert summary["total_train_samples"] == 159744000.0 + summary["train_samples"]
+
     wrong = tmp_path / "wrong.npz"
     np.savez(wrong, params=np.zeros(7, np.float32), meta_json=np.array("{}"))
     cli.apply_overrides(cfg, {"train.init_params": str(wrong)})
@@ -238,3 +249,23 @@ def test_init_params_starts_es_from_a_shipped_policy(env, tmp_path, capsys):
         es_train.train(env, cfg.train)
     code = cli.main(["--init-params", str(tmp_path / "missing.npz"), "--print-config"])
     assert code == 2 and "no parameter file" in capsys.readouterr().err
+
+
+def test_paper_tracking_preset_is_paper_with_the_tracking_changes(capsys):
+    """Stage 2 of the GPU recipe differs from stage 1 only where its comment says."""
+    shipped = Path(__file__).resolve().parents[1] / "experiments/paper_h100_mirror_5min/params.npz"
+    configs = {}
+    for preset, extra in (("paper", []), ("paper_tracking", ["--init-params", str(shipped)])):
+        assert cli.main(["--preset", preset, "--print-config", *extra]) == 0
+        out = capsys.readouterr().out
+        configs[preset] = dict(cli._flat_items(cli.ml_collections.ConfigDict(
+            json.loads(out[out.index("{"):]))))  # fmt: skip
+    changed = {k for k in configs["paper"] if configs["paper"][k] != configs["paper_tracking"][k]}
+    assert changed == {
+        "train.num_generations",
+        "train.episode_length_ticks",
+        "env.command.resample_times_s",
+        "env.reward.velocity_sigma_mps",
+        "train.init_params",
+    }
+    assert configs["paper_tracking"]["env.reward.velocity_sigma_mps"] == 0.12
