@@ -10,10 +10,11 @@
 #                10 / 50 ticks at population 4096 (no Brax, no CPU)
 #        levers  benchmarks.levers at population 4096 (triton GEMM flag on, fewer solver
 #                iterations, the generation split into its parts)
-#        train   `python -m hzd_mjx.train --preset paper` for SECONDS of training into
-#                $RUN_DIR (default runs/paper-gpu), resumed when that run exists (a warm
-#                machine keeps it, or carry it); $TRAIN_SET adds `--set` overrides to a
-#                new run, e.g. TRAIN_SET="env.policy.alpha_halfwidth_rad=0.4"
+#        train   `python -m hzd_mjx.train --preset $PRESET` (default paper, the two-stage
+#                recipe) for SECONDS of training into $RUN_DIR (default runs/paper-gpu),
+#                resumed when that run exists (a warm machine keeps it, or carry it);
+#                $TRAIN_SET adds `--set` overrides to a new run, e.g.
+#                TRAIN_SET="env.policy.alpha_halfwidth_rad=0.4"
 # The JAX compilation cache lives in .jax_cache (git-ignored, kept by a warm machine), so a
 # function compiled by one stage is not compiled again by the next.
 set -o pipefail
@@ -43,10 +44,10 @@ case $stage in
     ;;
   train)
     run=${RUN_DIR:-runs/paper-gpu}
-    if [ -d $run/checkpoints ]; then
+    if [ -f $run/recipe.json ] || [ -d $run/checkpoints ]; then
       args=(--resume $run)
     else
-      args=(--preset paper --run-dir $run)
+      args=(--preset ${PRESET:-paper} --run-dir $run)
       for kv in ${TRAIN_SET:-}; do args+=(--set "$kv"); done
     fi
     timeout $((seconds + 110)) python -m hzd_mjx.train "${args[@]}" \

@@ -1,8 +1,8 @@
 """Train an HZD walking policy for Cassie with Evolution Strategies.
 
     python -m hzd_mjx.train                          # preset "small": a CPU laptop, minutes
-    python -m hzd_mjx.train --preset paper           # the GPU run, stage 1
-    python -m hzd_mjx.train --preset paper_tracking --init-params RUN_DIR/params.npz  # stage 2
+    python -m hzd_mjx.train --preset paper           # the GPU recipe: paper_stage1, paper_tracking
+    python -m hzd_mjx.train --preset paper_stage1    # its first stage alone
     python -m hzd_mjx.train --set train.population_size=64 --set env.push.probability=0.5
     python -m hzd_mjx.train --resume runs/small-20261213-101500
 
@@ -41,10 +41,11 @@ PRESETS: dict[str, dict] = {
         "train.checkpoint_every": 5,
         "env.command.resample_times_s": (),
     },
-    "paper": {
+    # Stage 1 of the `paper` recipe.
+    "paper_stage1": {
         "train.population_size": 1024,
         "train.episodes_per_member": 2,
-        "train.num_generations": 300,
+        "train.num_generations": 210,
         "train.episode_length_ticks": 150,
         "train.sigma": 0.02,
         "train.learning_rate": 0.01,
@@ -64,13 +65,13 @@ PRESETS: dict[str, dict] = {
         "train.episode_keys": "pair",
     },
 }
-#: Stage 2 of the GPU recipe: fine-tune a `paper` policy (--init-params) for steady-state
-#: tracking. After 209 generations of `paper` (946 s on an H200) the worst in-training error
-#: sat at 0.13-0.20 m/s; with 5 s episodes, one command change at 2.5 s and a velocity
-#: kernel of 0.12 m/s instead of 0.25 (an error of 0.1 m/s now costs half the term, not a
-#: seventh), all 21 commands were within 0.1 m/s after 20 more generations (162 s).
+#: Stage 2 of the `paper` recipe: fine-tune a `paper_stage1` policy (--init-params) for
+#: steady-state tracking. After 209 generations of stage 1 (946 s on an H200) the worst
+#: in-training error sat at 0.13-0.20 m/s; with 5 s episodes, one command change at 2.5 s
+#: and a velocity kernel of 0.12 m/s instead of 0.25 (an error of 0.1 m/s now costs half the
+#: term, not a seventh), all 21 commands were within 0.1 m/s after 20 more generations.
 PRESETS["paper_tracking"] = {
-    **PRESETS["paper"],
+    **PRESETS["paper_stage1"],
     "train.num_generations": 60,
     "train.episode_length_ticks": 250,
     "env.command.resample_times_s": (2.5,),
@@ -78,6 +79,8 @@ PRESETS["paper_tracking"] = {
 }
 #: Presets that only make sense from a trained policy.
 FINE_TUNING_PRESETS = ("paper_tracking",)
+#: Presets run one after another (`hzd_mjx.recipe`), each fine-tuning the last one's policy.
+RECIPES: dict[str, tuple[str, ...]] = {"paper": ("paper_stage1", "paper_tracking")}
 DEFAULT_PRESET = "small"
 #: Keys that may change on --resume (they do not alter what has been computed so far).
 RESUMABLE_KEYS = ("train.num_generations", "train.max_wall_time_s")
@@ -132,8 +135,12 @@ def apply_overrides(cfg: ml_collections.ConfigDict, overrides: dict) -> None:
 
 
 def build_config(preset: str, sets: list[str]) -> ml_collections.ConfigDict:
+    if preset in RECIPES:
+        raise KeyError(f"{preset!r} is a recipe of presets {RECIPES[preset]}, not one config")
     if preset not in PRESETS:
-        raise KeyError(f"unknown preset {preset!r}; choose one of {sorted(PRESETS)}")
+        raise KeyError(
+            f"unknown preset {preset!r}; choose one of {sorted(PRESETS) + sorted(RECIPES)}"
+        )
     cfg = default_config()
     apply_overrides(cfg, PRESETS[preset])
     apply_overrides(cfg, parse_sets(sets))
@@ -332,6 +339,7 @@ def first_meeting(history: list[dict]) -> dict | None:
 def make_parser() -> argparse.ArgumentParser:
     keys = "\n  ".join(f"{k} = {v!r}" for k, v in _flat_items(default_config()))
     presets = "\n".join(f"  {name}: {over}" for name, over in PRESETS.items())
+    presets += "".join(f"\n  {name}: the stages {stages}" for name, stages in RECIPES.items())
     parser = argparse.ArgumentParser(
         prog="python -m hzd_mjx.train",
         description=__doc__,
@@ -342,7 +350,8 @@ def make_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--preset",
         default=DEFAULT_PRESET,
-        help=f"named settings, one of {sorted(PRESETS)} (default {DEFAULT_PRESET})",
+        help=f"named settings, one of {sorted(PRESETS)}, or a recipe of them run in stages, "
+        f"one of {sorted(RECIPES)} (default {DEFAULT_PRESET})",
     )
     parser.add_argument(
         "--set",
@@ -403,12 +412,76 @@ def _flat_items(cfg, prefix=""):
             yield f"{prefix}{k}", v
 
 
+def _recipe_stages(name: str, sets: list[str]) -> list[tuple[str, ml_collections.ConfigDict]]:
+    """The resolved, validated config of every stage of recipe `name` under `sets`."""
+    stages = []
+    for stage in RECIPES[name]:
+        cfg = build_config(stage, sets)
+        auto_chunk_size(cfg)
+        env_lib.validate_config(cfg.env)
+        init = cfg.train.init_params
+        cfg.train.init_params = ""  # a later stage starts from the stage before it
+        es_train.validate_config(cfg.train)
+        cfg.train.init_params = init
+        stages.append((stage, cfg))
+    return stages
+
+
+def _main_recipe(args) -> int:
+    """`--preset <recipe>` (new or continued) and `--resume <recipe run>`."""
+    from hzd_mjx.recipe import RECIPE_FILE, run_recipe
+
+    if args.init_params is not None:
+        raise ValueError("a recipe starts from the nominal gait; --init-params is for presets")
+    if args.resume is not None:
+        stored = json.loads((args.resume / RECIPE_FILE).read_text())
+        new = parse_sets(args.sets)
+        bad = sorted(set(new) - set(RESUMABLE_KEYS))
+        if bad:
+            raise ValueError(
+                f"--resume keeps the recipe's config; cannot change {bad} "
+                f"(only {list(RESUMABLE_KEYS)})"
+            )
+        name, sets, run_dir = stored["recipe"], stored["sets"] + list(args.sets), args.resume
+    else:
+        name, sets = args.preset, list(args.sets)
+        run_dir = args.run_dir or Path("runs") / (
+            f"{name}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
+        )
+    if name not in RECIPES:
+        raise KeyError(f"{run_dir / RECIPE_FILE} names unknown recipe {name!r}")
+    stages = _recipe_stages(name, sets)
+    if args.print_config:
+        print(json.dumps({stage: cfg.to_dict() for stage, cfg in stages}, indent=2))
+        return 0
+    summary = run_recipe(name, stages, run_dir, [s for s in sets], quiet=args.quiet)
+    if summary is None:
+        print(
+            f"stopped by train.max_wall_time_s; continue with --resume {run_dir}", file=sys.stderr
+        )
+        return 0
+    print(
+        f"recipe {name} done: {summary.get('total_train_wall_time_s', 0.0):.1f} s of training "
+        f"over {len(stages)} stages on {summary['train_device']}, final eval return "
+        f"{summary['final_eval_reward']}, parameters in {run_dir / 'params.npz'}"
+    )
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
     from hzd_mjx.es.distributed import initialize_distributed
 
     initialize_distributed(args.coordinator, args.num_processes, args.process_id)
     try:
+        from hzd_mjx.recipe import RECIPE_FILE
+
+        if args.resume is not None and (args.resume / RECIPE_FILE).is_file():
+            return _main_recipe(args)
+        if args.preset in RECIPES:
+            return _main_recipe(args)
+        if args.run_dir is not None and (args.run_dir / RECIPE_FILE).is_file():
+            raise ValueError(f"{args.run_dir} holds a recipe run; continue it with --resume")
         if args.resume is not None:
             if args.init_params is not None:
                 raise ValueError("--init-params starts a new run; --resume keeps its own start")
@@ -430,7 +503,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.preset in FINE_TUNING_PRESETS and not str(cfg.train.init_params):
                 raise ValueError(
                     f"preset {args.preset!r} fine-tunes a trained policy: give --init-params "
-                    "RUN_DIR/params.npz (e.g. of a --preset paper run)"
+                    "RUN_DIR/params.npz (e.g. of a --preset paper_stage1 run)"
                 )
             run_dir = args.run_dir or Path("runs") / (
                 f"{args.preset}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"

@@ -208,7 +208,7 @@ def test_pair_episode_keys_give_pairs_different_tasks(env):
 def test_runs_from_before_added_keys_still_resume():
     """A checkpoint whose config predates `train.episode_keys` and `train.init_params` has the
     fingerprint of today's config at the old behaviour ("generation", ""), not of others."""
-    now = cli.build_config("paper", []).to_dict()
+    now = cli.build_config("paper_stage1", []).to_dict()
     before = json.loads(json.dumps(now))
     before["train"].pop("episode_keys")
     before["train"].pop("init_params")
@@ -219,7 +219,7 @@ def test_runs_from_before_added_keys_still_resume():
     now["train"]["episode_keys"] = "generation"
     now["train"]["init_params"] = "experiments/paper_h100_mirror_5min/params.npz"
     assert cli._fingerprinted(before) != cli._fingerprinted(now)
-    assert cli.build_config("paper", []).train.episode_keys == "pair"
+    assert cli.build_config("paper_stage1", []).train.episode_keys == "pair"
 
 
 def test_init_params_starts_es_from_a_shipped_policy(env, tmp_path, capsys):
@@ -255,12 +255,19 @@ def test_paper_tracking_preset_is_paper_with_the_tracking_changes(capsys):
     """Stage 2 of the GPU recipe differs from stage 1 only where its comment says."""
     shipped = Path(__file__).resolve().parents[1] / "experiments/paper_h100_mirror_5min/params.npz"
     configs = {}
-    for preset, extra in (("paper", []), ("paper_tracking", ["--init-params", str(shipped)])):
+    for preset, extra in (
+        ("paper_stage1", []),
+        ("paper_tracking", ["--init-params", str(shipped)]),
+    ):
         assert cli.main(["--preset", preset, "--print-config", *extra]) == 0
         out = capsys.readouterr().out
         configs[preset] = dict(cli._flat_items(cli.ml_collections.ConfigDict(
             json.loads(out[out.index("{"):]))))  # fmt: skip
-    changed = {k for k in configs["paper"] if configs["paper"][k] != configs["paper_tracking"][k]}
+    changed = {
+        k
+        for k in configs["paper_stage1"]
+        if configs["paper_stage1"][k] != configs["paper_tracking"][k]
+    }
     assert changed == {
         "train.num_generations",
         "train.episode_length_ticks",
