@@ -427,6 +427,17 @@ def _recipe_stages(name: str, sets: list[str]) -> list[tuple[str, ml_collections
     return stages
 
 
+def _resumable_sets(sets: list[str], whose: str) -> dict:
+    """The `--set` overrides of a --resume, which may only touch `RESUMABLE_KEYS`."""
+    parsed = parse_sets(sets)
+    bad = sorted(set(parsed) - set(RESUMABLE_KEYS))
+    if bad:
+        raise ValueError(
+            f"--resume keeps the {whose} config; cannot change {bad} (only {list(RESUMABLE_KEYS)})"
+        )
+    return parsed
+
+
 def _main_recipe(args) -> int:
     """`--preset <recipe>` (new or continued) and `--resume <recipe run>`."""
     from hzd_mjx.recipe import RECIPE_FILE, run_recipe
@@ -435,13 +446,7 @@ def _main_recipe(args) -> int:
         raise ValueError("a recipe starts from the nominal gait; --init-params is for presets")
     if args.resume is not None:
         stored = json.loads((args.resume / RECIPE_FILE).read_text())
-        new = parse_sets(args.sets)
-        bad = sorted(set(new) - set(RESUMABLE_KEYS))
-        if bad:
-            raise ValueError(
-                f"--resume keeps the recipe's config; cannot change {bad} "
-                f"(only {list(RESUMABLE_KEYS)})"
-            )
+        _resumable_sets(args.sets, "recipe's")
         name, sets, run_dir = stored["recipe"], stored["sets"] + list(args.sets), args.resume
     else:
         name, sets = args.preset, list(args.sets)
@@ -486,14 +491,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.init_params is not None:
                 raise ValueError("--init-params starts a new run; --resume keeps its own start")
             cfg = load_run_config(args.resume)
-            sets = parse_sets(args.sets)
-            bad = sorted(set(sets) - set(RESUMABLE_KEYS))
-            if bad:
-                raise ValueError(
-                    f"--resume keeps the run's config; cannot change {bad} "
-                    f"(only {list(RESUMABLE_KEYS)})"
-                )
-            apply_overrides(cfg, sets)
+            apply_overrides(cfg, _resumable_sets(args.sets, "run's"))
             run_dir = args.resume
         else:
             sets = list(args.sets)
