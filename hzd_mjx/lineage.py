@@ -28,10 +28,10 @@ def _read_json(path: Path) -> dict:
         return {}
 
 
-def _stage(params_path: Path, meta: dict) -> dict:
-    """The run that wrote `params_path`, up to the generation the file was taken at."""
+def _stage(params_path: Path, meta: dict, summary: dict) -> dict:
+    """The run that wrote `params_path` (its `summary.json` read as `summary`), up to the
+    generation the file was taken at; all None for an unknown file (empty meta and summary)."""
     run_dir = params_path.parent
-    summary = _read_json(run_dir / "summary.json")
     generation = meta.get("generation")
     wall, samples = meta.get("walltime_s"), meta.get("env_steps")
     if wall is None or samples is None:
@@ -52,9 +52,9 @@ def _stage(params_path: Path, meta: dict) -> dict:
     }
 
 
-def _earlier_stages(run_dir: Path, depth: int) -> list[dict]:
-    """The stages that trained the starting parameters of the run in `run_dir`."""
-    summary = _read_json(run_dir / "summary.json")
+def _earlier_stages(run_dir: Path, summary: dict, depth: int) -> list[dict]:
+    """The stages that trained the starting parameters of the run in `run_dir` (whose
+    `summary.json` is `summary`)."""
     if "pretraining" in summary:
         return list(summary["pretraining"].get("stages", []))
     init = _read_json(run_dir / "config.json").get("train", {}).get("init_params", "")
@@ -87,19 +87,11 @@ def params_provenance(params_path: str | Path, _depth: int = 0) -> dict:
     if _depth > _MAX_STAGES:
         raise ValueError(f"more than {_MAX_STAGES} fine-tuning stages behind {path} (a cycle?)")
     if not path.is_file():  # moved or deleted since: the stage is unknown
-        stages = [
-            {
-                "run_dir": str(path.parent),
-                "params": str(path),
-                "generation": None,
-                "train_wall_time_s": None,
-                "train_samples": None,
-                "train_device": None,
-            }
-        ]
+        stages = [_stage(path, meta={}, summary={})]
     else:
         _, meta = load_params_portable(path)
-        stages = _earlier_stages(path.parent, _depth) + [_stage(path, meta)]
+        summary = _read_json(path.parent / "summary.json")
+        stages = _earlier_stages(path.parent, summary, _depth) + [_stage(path, meta, summary)]
     return {
         "stages": stages,
         "train_wall_time_s": _total(stages, "train_wall_time_s"),

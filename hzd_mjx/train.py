@@ -419,10 +419,7 @@ def _recipe_stages(name: str, sets: list[str]) -> list[tuple[str, ml_collections
         cfg = build_config(stage, sets)
         auto_chunk_size(cfg)
         env_lib.validate_config(cfg.env)
-        init = cfg.train.init_params
-        cfg.train.init_params = ""  # a later stage starts from the stage before it
         es_train.validate_config(cfg.train)
-        cfg.train.init_params = init
         stages.append((stage, cfg))
     return stages
 
@@ -459,7 +456,7 @@ def _main_recipe(args) -> int:
     if args.print_config:
         print(json.dumps({stage: cfg.to_dict() for stage, cfg in stages}, indent=2))
         return 0
-    summary = run_recipe(name, stages, run_dir, [s for s in sets], quiet=args.quiet)
+    summary = run_recipe(name, stages, run_dir, sets, quiet=args.quiet)
     if summary is None:
         print(
             f"stopped by train.max_wall_time_s; continue with --resume {run_dir}", file=sys.stderr
@@ -481,9 +478,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         from hzd_mjx.recipe import RECIPE_FILE
 
-        if args.resume is not None and (args.resume / RECIPE_FILE).is_file():
-            return _main_recipe(args)
-        if args.preset in RECIPES:
+        if args.preset in RECIPES or (
+            args.resume is not None and (args.resume / RECIPE_FILE).is_file()
+        ):
             return _main_recipe(args)
         if args.run_dir is not None and (args.run_dir / RECIPE_FILE).is_file():
             raise ValueError(f"{args.run_dir} holds a recipe run; continue it with --resume")
