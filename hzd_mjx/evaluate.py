@@ -533,17 +533,30 @@ def main(argv=None) -> int:
         "RUN_DIR/params_first_tracking.npz (the run's config still applies)",
     )
     parser.add_argument(
+        "--generation",
+        type=int,
+        help="evaluate the policy of the checkpoint kept at this generation (exported first "
+        "to RUN_DIR/params_gen<N>.npz; results default to RUN_DIR/gen<N>/)",
+    )
+    parser.add_argument(
         "--out-dir", type=Path, help="where to write evaluation.json and plots (default RUN_DIR)"
     )
     args = parser.parse_args(argv)
+    if args.generation is not None and (args.params is not None or args.nominal):
+        parser.error("--generation cannot be combined with --params or --nominal")
     run_dir = args.run_dir
-    out_dir = args.out_dir or run_dir
+    out_dir = args.out_dir or (
+        run_dir / f"gen{args.generation}" if args.generation is not None else run_dir
+    )
     try:
         if args.nominal:
             policy = _Policy(None)
         else:
             if not run_dir.is_dir():
                 raise FileNotFoundError(f"run directory {run_dir} does not exist")
+            if args.generation is not None:
+                args.params = es_train.export_generation_params(run_dir, args.generation)
+                print(f"exported generation {args.generation} to {args.params}", flush=True)
             params_path = args.params or run_dir / "params.npz"
             params, params_meta = load_params_portable(params_path, expected_dim=5069)
             policy = _Policy(run_dir, np.asarray(params))

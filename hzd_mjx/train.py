@@ -57,6 +57,9 @@ PRESETS: dict[str, dict] = {
             (vx, vy) for vx in (-0.5, -0.25, 0.0, 0.25, 0.5, 0.75, 1.0) for vy in (-0.3, 0.0, 0.3)
         ),
         "train.checkpoint_every": 5,
+        # Every checkpoint of the run kept (about 60 kB each), so any generation's policy
+        # can be evaluated afterwards, e.g. the first one that passes in both models.
+        "train.keep_checkpoints": 100,
         "env.command.resample_times_s": (1.5,),
         "train.domain_randomization": True,
         # Each antithetic pair on its own two episodes: 512 command / randomisation draws a

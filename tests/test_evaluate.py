@@ -51,6 +51,11 @@ def test_cli_errors_and_summary(tmp_path, capsys):
     assert "params.npz" in capsys.readouterr().err
     assert ev.main([str(tmp_path / "run"), "--params", str(tmp_path / "none.npz")]) == 2
     assert "no parameter file" in capsys.readouterr().err
+    assert ev.main([str(tmp_path / "run"), "--generation", "5"]) == 2
+    assert "no checkpoint found" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        ev.main([str(tmp_path / "run"), "--generation", "5", "--params", "x.npz"])
+    assert "cannot be combined" in capsys.readouterr().err
     assert ev.largest_survived([0, 10, 20, 30], [False, False, True, False]) == 10.0
     acc = ev.acceptance(
         {

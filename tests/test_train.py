@@ -67,6 +67,18 @@ def test_resume_two_plus_two_equals_four(tmp_path):
     for name in ("config.json", "training_curve.png", "summary.json", "tensorboard"):
         assert (tmp_path / "split" / name).exists(), name
 
+    # Any kept generation exports as a portable file with its own time and samples.
+    last = es_train.export_generation_params(tmp_path / "straight", 4)
+    np.testing.assert_array_equal(load_params_portable(last)[0], straight)
+    third, meta = load_params_portable(es_train.export_generation_params(tmp_path / "straight", 3))
+    assert not np.array_equal(third, straight)
+    row = json.loads((tmp_path / "straight" / "metrics.jsonl").read_text().splitlines()[2])
+    assert meta["generation"] == 3
+    assert meta["walltime_s"] == row["training/walltime_s"] > 0
+    assert meta["env_steps"] == row["training/env_steps"] > 0
+    with pytest.raises(CheckpointError, match=r"available: \[2, 3, 4\]"):
+        es_train.export_generation_params(tmp_path / "straight", 1)
+
 
 def test_resume_rejects_other_config_and_missing_checkpoint(tmp_path, capsys):
     cfg = _tiny_config(1)

@@ -486,12 +486,43 @@ def _save_first_tracking_params(run_dir: Path, mean, metrics: dict) -> None:
     path = run_dir / FIRST_TRACKING_PARAMS
     if jax.process_index() != 0 or path.exists():
         return
-    keys = ("generation", "training/walltime_s", "training/env_steps")
     save_params_portable(
-        path,
-        np.asarray(_host_copy(mean)),
-        {k.split("/")[-1]: metrics[k] for k in keys} | {"num_params": int(mean.shape[0])},
+        path, np.asarray(_host_copy(mean)), _params_meta(metrics, int(mean.shape[0]))
     )
+
+
+_TIMING_KEYS = ("generation", "training/walltime_s", "training/env_steps")
+
+
+def _params_meta(metrics: dict, num_params: int) -> dict:
+    """The metadata of a parameter snapshot: generation, walltime_s (s), env_steps."""
+    return {k.split("/")[-1]: metrics.get(k) for k in _TIMING_KEYS} | {"num_params": num_params}
+
+
+def export_generation_params(run_dir: str | Path, generation: int) -> Path:
+    """Writes the ES mean of the checkpoint at `generation` as a portable parameter file,
+    ``RUN_DIR/params_gen<generation>.npz``, with that generation's wall time and samples (so
+    `hzd_mjx.evaluate` and `hzd_mjx.lineage` can judge and time any kept generation).
+
+    Raises:
+      CheckpointError: no checkpoint at that generation (the error lists the kept ones), or
+        an unreadable one.
+    """
+    run_dir = Path(run_dir)
+    with CheckpointManager(run_dir / "checkpoints", max_to_keep=None) as manager:
+        state, meta = manager.restore(int(generation))
+    try:
+        mean = np.asarray(state["es_state"]["mean"])
+    except (KeyError, TypeError) as err:
+        raise CheckpointError(
+            f"checkpoint {generation} in {run_dir} holds no ES state (es_state.mean)"
+        ) from err
+    row = next(
+        (h for h in meta.get("history", []) if h.get("generation") == int(generation)),
+        {"generation": int(generation)},
+    )
+    path = run_dir / f"params_gen{int(generation)}.npz"
+    return save_params_portable(path, mean, _params_meta(row, int(mean.shape[0])))
 
 
 def _save_checkpoint(manager, generation, ts, meta) -> None:
