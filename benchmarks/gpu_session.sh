@@ -6,8 +6,8 @@
 #                1024 / 4096 / 16384, 25 ticks)
 #        compare benchmarks.compare at population 4096 (raw MJX, ours, Brax's ES, C MuJoCo on
 #                all cores), then population and horizon sweeps until SECONDS have passed
-#        sweep   the sweep points compare leaves out first: population 16384 and horizons of
-#                10 / 50 ticks at population 4096 (no Brax, no CPU)
+#        sweep   the horizon points compare leaves out first: 10 / 50 ticks beside 25 at
+#                population 4096 (no Brax, no CPU; population 16384 is in `bench`)
 #        levers  benchmarks.levers at population 4096 (triton GEMM flag on, fewer solver
 #                iterations, the generation split into its parts)
 #        train   `python -m hzd_mjx.train --preset $PRESET` (default paper, the two-stage
@@ -37,7 +37,7 @@ case $stage in
     ;;
   sweep)
     python -m benchmarks.compare --population 4096 --ticks 25 --skip-brax --skip-cpu \
-      --populations 4096 16384 --horizons 10 25 50 --time-budget-s ${seconds} 2>&1 | quiet
+      --populations 4096 --horizons 10 25 50 --time-budget-s ${seconds} 2>&1 | quiet
     ;;
   levers)
     python -m benchmarks.levers --population 4096 --ticks 25 --time-budget-s ${seconds} 2>&1 | quiet
