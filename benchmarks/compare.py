@@ -298,6 +298,10 @@ def _plot(rows, x_key: str, xlabel: str, title: str, path, log_y: bool) -> str |
     ax.set_xscale("log", base=2)
     if log_y:
         ax.set_yscale("log")
+    else:
+        # A linear axis from zero, so a flat curve looks flat.
+        ax.set_ylim(0, 1.1 * max(max(r["raw_mjx_sps"], r["hzd_mjx_sps"]) for r in rows))
+    ax.set_xticks(xs, [str(x) for x in xs])
     ax.set_xlabel(xlabel)
     ax.set_ylabel("samples (physics steps) / s")
     ax.set_title(title)
