@@ -1,15 +1,20 @@
 """Throughput of a whole ES generation against raw MJX physics at the same batch.
 
     python -m benchmarks.train_sps --populations 256 1024 4096 --ticks 50
+    python -m benchmarks.train_sps --plot results/train_sps-<stamp>-<device>.json   # redraw
 
 For each population P, in the same process: (1) raw `mjx.step` of the training model at
 batch P for as many physics steps as one episode has; (2) one jitted ES generation
 (ask, P rollouts of `--ticks` control ticks with the HZD controller and the policy at
 every tick, tell). Reports physics steps/s, policy steps/s, simulated seconds per wall
 second, and the ratio trainer / raw (1.0 = the controller, policy and ES cost nothing).
+Writes the JSON, a line in RESULTS.md and a PNG beside the JSON: physics steps/s and peak
+GPU memory against the population.
 """
 
 import argparse
+import json
+from pathlib import Path
 
 import jax
 
@@ -43,13 +48,53 @@ def generation_sps(env, population: int, ticks: int) -> dict:
     }
 
 
+def plot_scaling(payload: dict, path: Path) -> Path:
+    """Two panels against the population (log 2): physics steps/s of raw MJX and of the ES
+    generation, and the generation's peak GPU memory (MiB; left empty on a CPU)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = payload["rows"]
+    pops = [r["population"] for r in rows]
+    fig, (ax_sps, ax_mem) = plt.subplots(1, 2, figsize=(10, 4))
+    ax_sps.plot(pops, [r["raw_physics_steps_per_s"] for r in rows], "o-", label="raw MJX physics")
+    ax_sps.plot(pops, [r["physics_steps_per_s"] for r in rows], "s-", label="ES generation")
+    ax_sps.set_yscale("log")
+    ax_sps.set_ylabel("physics steps / s")
+    ax_sps.legend()
+    memory = [r.get("peak_gpu_memory_bytes") for r in rows]
+    if all(m is not None for m in memory):
+        ax_mem.plot(pops, [m / 2**20 for m in memory], "s-", color="C1")
+    ax_mem.set_ylabel("peak GPU memory of the ES generation (MiB)")
+    ax_mem.set_ylim(bottom=0)
+    for ax in (ax_sps, ax_mem):
+        ax.set_xscale("log", base=2)
+        ax.set_xticks(pops, [str(p) for p in pops])
+        ax.set_xlabel("population (= batch)")
+        ax.grid(True, which="both", alpha=0.3)
+    ticks = rows[0]["ticks"]
+    fig.suptitle(f"ES generation of {ticks} control ticks, {payload['device']}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--populations", type=int, nargs="+", default=[256, 1024, 4096])
     parser.add_argument("--ticks", type=int, default=50, help="control ticks per episode")
+    parser.add_argument(
+        "--plot", type=Path, metavar="JSON", help="only redraw the PNG of a results JSON"
+    )
     args = parser.parse_args()
+    if args.plot is not None:
+        print(plot_scaling(json.loads(args.plot.read_text()), args.plot.with_suffix(".png")))
+        return
     env = make_env()
     rows = []
     for p in args.populations:
@@ -73,7 +118,10 @@ def main() -> None:
         f"{best['population']} = {best['ratio_to_raw']:.2f} x raw MJX at the same batch; ratios "
         + ", ".join(f"P{r['population']}: {r['ratio_to_raw']:.2f}" for r in rows)
     )
-    write_results("train_sps", {"rows": rows}, line)
+    path = write_results("train_sps", {"rows": rows}, line)
+    print(
+        f"wrote {path} and {plot_scaling(json.loads(path.read_text()), path.with_suffix('.png'))}"
+    )
 
 
 if __name__ == "__main__":
