@@ -18,7 +18,7 @@ from pathlib import Path
 
 import jax
 
-from benchmarks.common import peak_memory_bytes, timed, write_results
+from benchmarks.common import device_name, peak_memory_bytes, timed, write_results
 from benchmarks.physics_sps import raw_mjx_sps
 from hzd_mjx.cassie.env import make_env
 from hzd_mjx.es import train as es_train
@@ -119,9 +119,8 @@ def main() -> None:
         + ", ".join(f"P{r['population']}: {r['ratio_to_raw']:.2f}" for r in rows)
     )
     path = write_results("train_sps", {"rows": rows}, line)
-    print(
-        f"wrote {path} and {plot_scaling(json.loads(path.read_text()), path.with_suffix('.png'))}"
-    )
+    png = plot_scaling({"device": device_name(), "rows": rows}, path.with_suffix(".png"))
+    print(f"wrote {path} and {png}")
 
 
 if __name__ == "__main__":
