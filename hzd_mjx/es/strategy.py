@@ -19,10 +19,13 @@ the *global* pair index, so a sharded implementation can generate any subset of 
 and obtain bit-identical noise regardless of the device count.
 
 ``ask`` and ``tell`` are pure and jittable (the strategy object carries only static settings and can
-be closed over or passed as a static argument). The ``tell`` step is also exposed as separate pure
-helpers (:func:`shape_fitness`, :func:`pair_weights`, :func:`gradient_from_noise`,
-:meth:`OpenES.apply_gradient`) so that the gradient sum over pairs can later be split across
-devices and combined with a ``psum``.
+be closed over or passed as a static argument). Inside ``shard_map`` over a mesh axis of ``n``
+devices, pass that axis as ``axis_name``: device ``d`` then owns the pairs ``[d K, (d + 1) K)``,
+``K = H / n``; ``ask`` returns its ``2 K`` members (its ``+`` members, then its ``-`` ones) and
+their noise ``[K, D]``, and ``tell`` takes that noise with the fitness of the *whole* population
+(gathered, ask layout) and ``psum``s the per-device gradient sums, so every device applies the
+same update. The pieces of ``tell`` (:func:`shape_fitness`, :func:`pair_weights`,
+:func:`gradient_from_noise`, :meth:`OpenES.apply_gradient`) stay public.
 
 Reference: Salimans, Ho, Chen, Sidor, Sutskever (2017), "Evolution Strategies as a Scalable
 Alternative to Reinforcement Learning".
@@ -124,11 +127,13 @@ class Strategy(Protocol):
         """Builds the initial state from a [D] parameter vector."""
         ...
 
-    def ask(self, key: Array, state: Any) -> tuple[Array, Any]:
-        """Returns (population [P, D], auxiliary sample info needed by ``tell``)."""
+    def ask(self, key: Array, state: Any, axis_name: str | None = None) -> tuple[Array, Any]:
+        """Returns (population [P, D] or this device's share, sample info for ``tell``)."""
         ...
 
-    def tell(self, state: Any, aux: Any, fitness: Array) -> tuple[Any, Metrics]:
+    def tell(
+        self, state: Any, aux: Any, fitness: Array, axis_name: str | None = None
+    ) -> tuple[Any, Metrics]:
         """Consumes fitness [P] (to maximise) and returns (new_state, metrics)."""
         ...
 
@@ -291,47 +296,69 @@ class OpenES:
             best_fitness=jnp.full((), -jnp.inf, jnp.float32),
         )
 
-    def ask(self, key: Array, state: ESState) -> tuple[Array, Array]:
+    def own_pairs(self, axis_name: str | None = None) -> Array:
+        """Global indices [K] of the pairs this device owns (all H without an axis)."""
+        h = self.config.num_pairs
+        if axis_name is None:
+            return jnp.arange(h)
+        n = jax.lax.axis_size(axis_name)
+        if h % n:
+            raise ValueError(f"{h} antithetic pairs do not split over {n} devices")
+        k = h // n
+        return jax.lax.axis_index(axis_name) * k + jnp.arange(k)
+
+    def ask(
+        self, key: Array, state: ESState, axis_name: str | None = None
+    ) -> tuple[Array, Array]:
         """Samples an antithetic population.
 
         Args:
-          key: PRNG key of this generation.
+          key: PRNG key of this generation (the same on every device).
           state: current ESState.
+          axis_name: the mesh axis the pairs are split over (inside ``shard_map``), or None.
 
         Returns:
-          (population [P, D] float32, noise [P/2, D] float32) with
-          ``population = concat([mean + sigma * noise, mean - sigma * noise])``.
+          (population [2K, D] float32, noise [K, D] float32) with
+          ``population = concat([mean + sigma * noise, mean - sigma * noise])`` over the
+          pairs of :meth:`own_pairs` (K = P/2 without an axis).
         """
-        c = self.config
-        dim = state.mean.shape[0]
-        noise = noise_for_pairs(key, jnp.arange(c.num_pairs), dim)
-        delta = c.sigma * noise
+        noise = noise_for_pairs(key, self.own_pairs(axis_name), state.mean.shape[0])
+        delta = self.config.sigma * noise
         population = jnp.concatenate([state.mean + delta, state.mean - delta], axis=0)
         return population, noise
 
     def estimate_gradient(
-        self, state: ESState, noise: Array, fitness: Array
+        self, state: ESState, noise: Array, fitness: Array, axis_name: str | None = None
     ) -> tuple[Array, Array]:
         """Minimisation gradient (incl. weight decay) for one generation.
 
         Args:
           state: the ESState passed to ``ask``.
-          noise: [P/2, D] noise returned by ``ask``.
-          fitness: [P] returns to maximise (ask layout).
+          noise: [K, D] noise returned by ``ask`` (this device's pairs).
+          fitness: [P] returns to maximise of the whole population (ask layout).
+          axis_name: as passed to ``ask``; the pair sums are ``psum``med over it.
 
         Returns:
-          (grad [D] float32, finite_mask [P] bool).
+          (grad [D] float32, finite_mask [P] bool), the same on every device.
         """
         c = self.config
         fitness = jnp.asarray(fitness, dtype=jnp.float32)
         if fitness.shape != (c.population_size,):
             raise ValueError(f"fitness must have shape ({c.population_size},), got {fitness.shape}")
-        if noise.shape != (c.num_pairs, state.mean.shape[0]):
+        pairs = self.own_pairs(axis_name)
+        if noise.shape != (pairs.shape[0], state.mean.shape[0]):
             raise ValueError(
-                f"noise must have shape ({c.num_pairs}, {state.mean.shape[0]}), got {noise.shape}"
+                f"noise must have shape ({pairs.shape[0]}, {state.mean.shape[0]}), "
+                f"got {noise.shape}"
             )
         shaped, finite = shape_fitness(fitness, c.centered_rank)
-        grad = gradient_from_noise(noise, pair_weights(shaped), c.sigma, c.population_size)
+        weights = pair_weights(shaped)
+        if axis_name is None:
+            grad = gradient_from_noise(noise, weights, c.sigma, c.population_size)
+        else:
+            own = jax.lax.dynamic_slice_in_dim(weights, pairs[0], pairs.shape[0])
+            grad = gradient_from_noise(noise, own, c.sigma, c.population_size)
+            grad = jax.lax.psum(grad, axis_name)
         return grad + c.weight_decay * state.mean, finite
 
     def apply_gradient(
@@ -365,18 +392,22 @@ class OpenES:
         )
         return new_state, metrics
 
-    def tell(self, state: ESState, noise: Array, fitness: Array) -> tuple[ESState, Metrics]:
+    def tell(
+        self, state: ESState, noise: Array, fitness: Array, axis_name: str | None = None
+    ) -> tuple[ESState, Metrics]:
         """Updates the mean from the population's fitness.
 
         Args:
           state: the ESState passed to ``ask``.
-          noise: [P/2, D] noise returned by ``ask``.
-          fitness: [P] returns to maximise, in the ask layout; NaN/inf rank last.
+          noise: [K, D] noise returned by ``ask`` (K = P/2 without an axis).
+          fitness: [P] returns to maximise of the whole population, in the ask layout;
+            NaN/inf rank last.
+          axis_name: as passed to ``ask`` (the gradient is ``psum``med over it).
 
         Returns:
           (new_state, metrics) where metrics has scalar ``fitness_mean``, ``fitness_max``,
           ``fitness_min`` (over finite members; NaN / -inf / +inf if none is finite),
           ``num_nonfinite`` (int32), ``grad_norm``, ``update_norm`` and ``mean_norm``.
         """
-        grad, finite = self.estimate_gradient(state, noise, fitness)
+        grad, finite = self.estimate_gradient(state, noise, fitness, axis_name)
         return self.apply_gradient(state, grad, fitness, finite)
