@@ -1,0 +1,92 @@
+"""What must match for a run to resume: the config fingerprint and its key-by-key diff.
+
+A checkpoint stores the fingerprinted part of its run's config (:func:`fingerprinted`) and
+its :func:`config_fingerprint`; a resume recomputes both from the run's ``config.json`` and
+must get the same. The fingerprinted form is the config as it was laid out when the first
+runs were checkpointed, so runs from before a key was added or moved still resume:
+
+* `RESUMABLE_KEYS` may change on ``--resume`` and are left out;
+* `ADDED_KEYS_OLD_BEHAVIOUR` are left out at the value that means what the code did before
+  the key existed;
+* the ``env.randomize`` section (which replaced the switch ``train.domain_randomization``)
+  is folded back into that switch while its ranges are today's defaults.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Mapping
+from typing import Any
+
+from hzd_mjx.cassie import env as env_lib
+from hzd_mjx.runs.overrides import flatten
+
+#: Keys that may change on --resume (they do not alter what has been computed so far).
+RESUMABLE_KEYS = ("train.num_generations", "train.max_wall_time_s")
+#: Keys added after runs were already checkpointed, with the value that means what the
+#: code did before the key existed: left out of the fingerprint at that value, so an older
+#: run still resumes.
+ADDED_KEYS_OLD_BEHAVIOUR = {"train.episode_keys": "generation", "train.init_params": ""}
+#: The key the domain-randomisation switch had before the ``env.randomize`` section.
+OLD_RANDOMIZE_SWITCH = "train.domain_randomization"
+
+
+def _plain(config: Mapping[str, Any]) -> dict:
+    """A JSON round trip: tuples become lists, so stored and fresh configs compare equal."""
+    return json.loads(json.dumps(config, default=str))
+
+
+def _default_randomize() -> dict | None:
+    section = env_lib.default_config().get("randomize")
+    return None if section is None else _plain(section.to_dict())
+
+
+def fingerprinted(cfg_dict: Mapping[str, Any]) -> dict:
+    """The part of a resolved config (nested dict) that must match for a resume."""
+    out = _plain(cfg_dict)
+    for key in RESUMABLE_KEYS:
+        section, leaf = key.split(".")
+        out.get(section, {}).pop(leaf, None)
+    for key, old in ADDED_KEYS_OLD_BEHAVIOUR.items():
+        section, leaf = key.split(".")
+        if out.get(section, {}).get(leaf, old) == old:
+            out.get(section, {}).pop(leaf, None)
+    randomize = out.get("env", {}).get("randomize")
+    default = _default_randomize()
+    if randomize is not None and default is not None:
+        rest = {k: v for k, v in randomize.items() if k != "enabled"}
+        if rest == {k: v for k, v in default.items() if k != "enabled"}:
+            out["env"].pop("randomize")
+            out.setdefault("train", {})["domain_randomization"] = bool(randomize["enabled"])
+    return out
+
+
+def config_fingerprint(config: Mapping[str, Any]) -> str:
+    """16 hex characters of the SHA-256 of the canonical (sorted-key, compact) JSON of a
+    JSON-serialisable nested dict."""
+    text = json.dumps(config, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+
+
+def config_diff(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
+    """Dotted keys whose values differ between two nested config dicts (or exist in only one).
+
+    Values are compared after a JSON round trip (so tuples equal lists).
+    """
+    fa, fb = flatten(_plain(a)), flatten(_plain(b))
+    return sorted(k for k in fa.keys() | fb.keys() if k not in fa or k not in fb or fa[k] != fb[k])
+
+
+def describe_diff(stored: Mapping[str, Any], expected: Mapping[str, Any]) -> str:
+    """``differing keys: k: checkpoint=.. vs expected=..; ..`` (the first 20)."""
+    keys = config_diff(stored, expected)
+    if not keys:
+        return "configs compare equal key-by-key"
+    fs, fe = flatten(_plain(stored)), flatten(_plain(expected))
+    missing = "<missing>"
+    shown = [
+        f"{k}: checkpoint={fs.get(k, missing)!r} vs expected={fe.get(k, missing)!r}" for k in keys
+    ]
+    more = f" (+{len(shown) - 20} more)" if len(shown) > 20 else ""
+    return "differing keys: " + "; ".join(shown[:20]) + more

@@ -1,0 +1,61 @@
+"""Named settings of a run: presets (overrides of the defaults) and recipes (presets run one
+after another, each fine-tuning the last one's policy)."""
+
+from __future__ import annotations
+
+#: Named overrides of `hzd_mjx.runs.config.default_config()`; flat dotted keys.
+PRESETS: dict[str, dict] = {
+    "small": {
+        "train.population_size": 16,
+        "train.num_generations": 10,
+        "train.episode_length_ticks": 100,
+        "train.eval_every": 5,
+        "train.eval_episode_length_ticks": 100,
+        "train.checkpoint_every": 5,
+        "env.command.resample_times_s": (),
+    },
+    # Stage 1 of the `paper` recipe.
+    "paper_stage1": {
+        "train.population_size": 1024,
+        "train.episodes_per_member": 2,
+        "train.num_generations": 210,
+        "train.episode_length_ticks": 150,
+        "train.sigma": 0.02,
+        "train.learning_rate": 0.01,
+        # Every 20 generations: the 21 commands of the evaluation's tracking grid, 12 s
+        # each, steady-state error over the last 6 s (eval/meets_tracking = time-to-walk).
+        "train.eval_every": 20,
+        "train.eval_episode_length_ticks": 600,
+        "train.eval_commands": tuple(
+            (vx, vy) for vx in (-0.5, -0.25, 0.0, 0.25, 0.5, 0.75, 1.0) for vy in (-0.3, 0.0, 0.3)
+        ),
+        "train.checkpoint_every": 5,
+        # Every checkpoint of the run kept (about 60 kB each), so any generation's policy
+        # can be evaluated afterwards, e.g. the first one that passes in both models.
+        "train.keep_checkpoints": 100,
+        "env.command.resample_times_s": (1.5,),
+        "env.randomize.enabled": True,
+        # Each antithetic pair on its own two episodes: 512 command / randomisation draws a
+        # generation instead of 2 (with one draw a generation, the in-training tracking
+        # error wandered between 0.15 and 0.28 m/s from generation 40 to 142).
+        "train.episode_keys": "pair",
+    },
+}
+#: Stage 2 of the `paper` recipe: fine-tune a `paper_stage1` policy (--init-params) for
+#: steady-state tracking. After 209 generations of stage 1 (946 s on an H200) the worst
+#: in-training error sat at 0.13-0.20 m/s; with 5 s episodes, one command change at 2.5 s
+#: and a velocity kernel of 0.12 m/s instead of 0.25 (an error of 0.1 m/s now costs half the
+#: term, not a seventh), all 21 commands were within 0.1 m/s after 20 more generations.
+PRESETS["paper_tracking"] = {
+    **PRESETS["paper_stage1"],
+    "train.num_generations": 60,
+    "train.episode_length_ticks": 250,
+    "env.command.resample_times_s": (2.5,),
+    "env.reward.velocity_sigma_mps": 0.12,
+}
+#: Presets that only make sense from a trained policy.
+FINE_TUNING_PRESETS = ("paper_tracking",)
+#: Presets run one after another (`hzd_mjx.runs.recipe`), each fine-tuning the last one's
+#: policy.
+RECIPES: dict[str, tuple[str, ...]] = {"paper": ("paper_stage1", "paper_tracking")}
+DEFAULT_PRESET = "small"
