@@ -1,13 +1,15 @@
 """The evaluation pipeline on a tiny protocol (nominal gait): files, keys, sane values."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from hzd_mjx import evaluate as ev
+from hzd_mjx import evaluation
 
-TINY = ev.Protocol(
+TINY = evaluation.Protocol(
     tracking_seconds=1.0,
     steady_state_from_s=0.4,
     tracking_vx=(0.0,),
@@ -26,8 +28,8 @@ TINY = ev.Protocol(
 
 @pytest.mark.parametrize("engine", ["mujoco_full", "mjx"])
 def test_evaluate_engine_on_nominal_gait(tmp_path, engine):
-    policy = ev._Policy(None)
-    res = ev.evaluate_engine(engine, policy, TINY, tmp_path, print)
+    policy = evaluation.load_inputs(None).policy
+    res = evaluation.evaluate_engine(engine, policy, TINY, tmp_path, print)
     # Stepping in place at zero command for 1 s: no fall; the step averages of the first
     # second still hold the start-up sway (about 0.45 m/s in the full model), so the bound
     # here only catches a broken pipeline (an unmeasured error is inf).
@@ -56,8 +58,8 @@ def test_cli_errors_and_summary(tmp_path, capsys):
     with pytest.raises(SystemExit):
         ev.main([str(tmp_path / "run"), "--generation", "5", "--params", "x.npz"])
     assert "cannot be combined" in capsys.readouterr().err
-    assert ev.largest_survived([0, 10, 20, 30], [False, False, True, False]) == 10.0
-    acc = ev.acceptance(
+    assert evaluation.largest_survived([0, 10, 20, 30], [False, False, True, False]) == 10.0
+    acc = evaluation.acceptance(
         {
             "falls": 0,
             "tracking_abs_error_max_mps": 0.05,
@@ -93,8 +95,90 @@ def test_limit_cycle_metrics_on_a_synthetic_symmetric_gait():
         "joint_vel": np.zeros((len(t), 10)),
         "fallen": np.zeros(len(t), bool),
     }
-    m = ev.limit_cycle_metrics(rec, dt=0.02, t_from=0.0)
+    m = evaluation.limit_cycle_metrics(rec, dt=0.02, t_from=0.0)
     assert m["limit_cycle_symmetry_error"] < 1e-6
     assert m["limit_cycle_spread_rad"] < 1e-6
     rec["joint_pos"][:, 5:] += 0.05 * (stance[:, None] == 1)  # break the symmetry
-    assert ev.limit_cycle_metrics(rec, dt=0.02, t_from=0.0)["limit_cycle_symmetry_error"] > 0.01
+    m = evaluation.limit_cycle_metrics(rec, dt=0.02, t_from=0.0)
+    assert m["limit_cycle_symmetry_error"] > 0.01
+
+
+# ------------------------------------------------- inputs checked before anything is written
+NUM_PARAMS = 5069
+
+
+def _run(path, params=None, meta=None, config=None):
+    """A fabricated run directory: config.json (`config`, default {}) and params.npz."""
+    from hzd_mjx.runs.checkpoint import save_params_portable
+
+    path.mkdir(parents=True, exist_ok=True)
+    (path / "config.json").write_text(json.dumps(config or {}))
+    params = np.zeros(NUM_PARAMS, np.float32) if params is None else params
+    save_params_portable(path / "params.npz", params, meta or {})
+    return path
+
+
+def _refused(capsys, argv, *needles):
+    """main(argv) exits 2 before writing anything; stderr names every needle."""
+    run = argv[0]
+    before = sorted(p.name for p in Path(run).iterdir()) if Path(run).is_dir() else None
+    assert ev.main(argv) == 2
+    err = capsys.readouterr().err
+    for needle in needles:
+        assert needle in err, (needle, err)
+    assert "Traceback" not in err
+    if before is not None:
+        assert sorted(p.name for p in Path(run).iterdir()) == before
+    return err
+
+
+def test_cli_refuses_a_config_key_from_another_version(tmp_path, capsys):
+    run = _run(tmp_path / "run", config={"env": {"bogus_key": 1}})
+    _refused(capsys, [str(run)], "config.json", "bogus_key", "another version")
+
+
+def test_cli_refuses_non_finite_parameters(tmp_path, capsys):
+    params = np.zeros(NUM_PARAMS, np.float32)
+    params[[3, 70]] = [np.nan, np.inf]
+    run = _run(tmp_path / "run", params)
+    _refused(capsys, [str(run)], "params.npz", "2 of 5069", "not finite")
+
+
+def test_cli_names_a_bad_params_path_or_shape(tmp_path, capsys):
+    run = _run(tmp_path / "run")
+    short = _run(tmp_path / "short", np.zeros(7, np.float32))
+    _refused(capsys, [str(run), "--params", str(short / "params.npz")], "short", "(7,)", "5069")
+    text = tmp_path / "params.txt"
+    text.write_text("0.0 1.0\n")
+    err = _refused(capsys, [str(run), "--params", str(text)], "params.txt")
+    assert "allow_pickle" not in err  # numpy's advice to load untrusted files unsafely
+
+
+def test_cli_refuses_corrupt_metrics_behind_the_params(tmp_path, capsys):
+    # A snapshot without its own time: lineage reads metrics.jsonl at its generation.
+    run = _run(tmp_path / "run", meta={"generation": 2})
+    (run / "metrics.jsonl").write_text('{"generation": 1}\n{"generation": 2, "train\n')
+    _refused(capsys, [str(run)], "metrics.jsonl", "line 2")
+
+
+def test_cli_refuses_a_looping_init_params_chain(tmp_path, capsys):
+    a, b = tmp_path / "a", tmp_path / "b"
+    _run(a, config={"train": {"init_params": str(b / "params.npz")}})
+    _run(b, config={"train": {"init_params": str(a / "params.npz")}})
+    _refused(capsys, [str(a)], "loops")
+
+
+def test_shipped_experiment_inputs_load(tmp_path):
+    """An experiment's config.json from before the redesign (`train.domain_randomization`)
+    and its params load with today's code (the full evaluation is on GPU, not here)."""
+    import shutil
+
+    src = Path(__file__).resolve().parents[1] / "experiments" / "paper_h200_tracking_23min"
+    for name in ("config.json", "params.npz", "summary.json"):
+        shutil.copy(src / name, tmp_path / name)
+    assert "domain_randomization" in json.loads((tmp_path / "config.json").read_text())["train"]
+    inputs = evaluation.load_inputs(tmp_path)
+    assert inputs.policy.params.shape == (NUM_PARAMS,)
+    assert bool(np.all(np.isfinite(np.asarray(inputs.policy.params))))
+    assert inputs.policy.env.config.policy.mirror_observation
+    assert inputs.provenance["stages"][-1]["params"] == str(tmp_path / "params.npz")

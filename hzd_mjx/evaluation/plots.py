@@ -1,5 +1,4 @@
-"""Matplotlib figures of evaluations (Agg backend: no display needed); the training plots are
-in `hzd_mjx.runs.plots`."""
+"""The evaluation's figures: speed tracking, limit cycle, push response (Agg backend)."""
 
 from pathlib import Path
 
@@ -19,7 +18,8 @@ def _save(fig, path) -> Path:
     return Path(path)
 
 
-def plot_tracking(t, cmd, vel, path, title):
+def plot_tracking(t, cmd, vel, path, title) -> Path:
+    """Filtered velocity [T, 2] against the command [T, 2] (m/s) over time t [T] (s)."""
     fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
     for i, name in enumerate(("$v_x$", "$v_y$")):
         axes[i].plot(t, vel[:, i], label=f"actual {name} (filtered)")
@@ -29,10 +29,12 @@ def plot_tracking(t, cmd, vel, path, title):
         axes[i].grid(alpha=0.3)
     axes[1].set_xlabel("time (s)")
     fig.suptitle(title)
-    _save(fig, path)
+    return _save(fig, path)
 
 
-def plot_limit_cycle(rec, dt, t_from, path, title):
+def plot_limit_cycle(rec, dt, t_from, path, title) -> Path:
+    """Phase portraits (q, dq/dt) of hip roll, hip pitch and knee, left and mirrored right,
+    from t_from (s) on; `rec` is one episode's records at ticks of dt (s)."""
     k = int(t_from / dt)
     joints = [("hip roll", 0), ("hip pitch", 2), ("knee", 3)]
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.8))
@@ -46,10 +48,11 @@ def plot_limit_cycle(rec, dt, t_from, path, title):
         ax.grid(alpha=0.3)
     axes[0].legend()
     fig.suptitle(title)
-    _save(fig, path)
+    return _save(fig, path)
 
 
-def plot_push(t, vel, force, path, title):
+def plot_push(t, vel, force, path, title) -> Path:
+    """Filtered velocity [T, 2] (m/s) with the push interval (force [T, 3] N) shaded."""
     fig, ax = plt.subplots(figsize=(9, 3.8))
     ax.plot(t, vel[:, 0], label="$v_x$ (filtered)")
     ax.plot(t, vel[:, 1], label="$v_y$ (filtered)")
@@ -61,7 +64,4 @@ def plot_push(t, vel, force, path, title):
     ax.grid(alpha=0.3)
     ax.legend()
     ax.set_title(title)
-    _save(fig, path)
-
-
-# ---------------------------------------------------------------------------- driver
+    return _save(fig, path)

@@ -1,0 +1,245 @@
+"""Two simulators that walk a policy through given commands and forces, per control tick.
+
+Both step the same jitted policy + HZD controller (`hzd_mjx.walking_controller`) every
+physics step and record the same per-tick quantities (:func:`record`):
+
+* `MJXEngine`: the MJX training model (feet-only contacts, 2 ms), whole batches of
+  episodes in one jitted `vmap(scan)`;
+* `CMujocoEngine`: C MuJoCo on the full-fidelity model (every link collision, PGS,
+  0.5 ms), one episode at a time, stopped at the first fall (sim-to-sim).
+
+An engine's ``batch(commands [B, T, 2] m/s, forces [B, T, 3] N) -> records`` holds
+``{name: [B, T, ...]}`` numpy arrays; a force is applied at the pelvis for the whole tick.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from hzd_mjx import policy as pol
+from hzd_mjx.cassie import constants as c
+from hzd_mjx.cassie import sensors
+from hzd_mjx.cassie.env import CassieWalk
+from hzd_mjx.cassie.model import load_mj_model
+from hzd_mjx.cassie.termination import fell
+from hzd_mjx.es.rollout import chunked_vmap
+from hzd_mjx.walking_controller import make_walking_controller
+
+ENGINES = ("mjx", "mujoco_full")
+
+#: On CPU a vmapped MJX step over more than 48 episodes can deadlock XLA's batched
+#: Cholesky (the story is in `hzd_mjx.es.rollout`): larger batches run in chunks of this many.
+CPU_CHUNK = 32
+
+
+class EvalPolicy:
+    """A policy to evaluate: the run's env (its config) and flat parameters [D]."""
+
+    def __init__(self, env: CassieWalk, params: np.ndarray | None = None):
+        self.env = env
+        self.spec, theta0 = pol.make_policy_spec(env, jax.random.PRNGKey(0))
+        if params is None:
+            params = np.zeros_like(np.asarray(theta0))  # all-zero network: output 0.5 = nominal
+        if np.shape(params) != theta0.shape:
+            raise ValueError(
+                f"policy has {np.shape(params)} parameters, expected ({theta0.shape[0]},)"
+            )
+        self.params = jnp.asarray(params, jnp.float32)
+
+    def controller(self, dt_s: float):
+        """The walking controller ``(init_fn, step_fn)`` for a physics step of `dt_s`."""
+        return make_walking_controller(
+            dt_s=dt_s,
+            tick_substeps=int(round(self.env.dt / dt_s)),
+            controller_config=self.env.config.controller,
+            output_scaling=self.env.output_scaling,
+            unravel=self.spec.unravel,
+            mirror_observation=bool(self.env.config.policy.mirror_observation),
+        )
+
+
+def sole_site_ids(mj_model: mujoco.MjModel) -> np.ndarray:
+    """Site ids [4] of the left toe, left heel, right toe, right heel."""
+    return np.array([mj_model.site(n).id for n in c.SOLE_SITES])
+
+
+def record(obs, hstate, height, fallen) -> dict:
+    """What an engine keeps of one control tick (SI units, heading frame velocities)."""
+    return {
+        "velocity": obs.velocity,
+        "velocity_filtered": hstate.velocity_filtered,
+        "step_velocity": hstate.step_velocity,
+        "num_steps": hstate.num_steps,
+        "stance": hstate.stance,
+        "phase": hstate.phase,
+        "joint_pos": obs.joint_pos,
+        "joint_vel": obs.joint_vel,
+        "rpy": obs.rpy,
+        "height": height,
+        "fallen": fallen,
+    }
+
+
+def cpu_chunk_size(batch: int) -> int:
+    """Episodes per chunk for a batch of `batch` (0: one vmap), by `CPU_CHUNK` on CPU."""
+    return CPU_CHUNK if jax.default_backend() == "cpu" and batch > CPU_CHUNK else 0
+
+
+class MJXEngine:
+    """Batched MJX episodes from the home keyframe, jitted once per batch size."""
+
+    def __init__(self, policy: EvalPolicy):
+        self.policy = policy
+        self._compiled = {}
+
+    def batch(self, commands: np.ndarray, forces: np.ndarray) -> dict:
+        """commands [B, T, 2] and forces [B, T, 3] per control tick -> records [B, T, ...]."""
+        batch = commands.shape[0]
+        chunk = cpu_chunk_size(batch)
+        padded = -(-batch // chunk) * chunk if chunk else batch
+        if padded != batch:  # repeat the last episode to fill the last chunk
+            commands = np.concatenate([commands, np.repeat(commands[-1:], padded - batch, 0)])
+            forces = np.concatenate([forces, np.repeat(forces[-1:], padded - batch, 0)])
+        if (chunk, padded) not in self._compiled:
+            fn = chunked_vmap(self._episode_fn(), chunk, padded)
+            self._compiled[(chunk, padded)] = jax.jit(fn)
+        out = self._compiled[(chunk, padded)](jnp.asarray(commands), jnp.asarray(forces))
+        return jax.tree.map(lambda x: np.asarray(x)[:batch], out)
+
+    def _episode_fn(self):
+        env, params = self.policy.env, self.policy.params
+        model, observe, n_sub = env.sys, env.hzd_observation, env.n_substeps
+        init_fn, step_fn = self.policy.controller(float(env.mj_model.opt.timestep))
+        pelvis, gear, term = env.pelvis_body_id, env.motor_gear, env.config.termination
+        home = jnp.asarray(env.mj_model.key(c.HOME_KEYFRAME).qpos, jnp.float32)
+
+        def tick(carry, inp):
+            data, cs, down = carry
+            cmd, force = inp
+
+            def substep(carry, _):
+                data, cs = carry
+                tau, cs = step_fn(params, cs, observe(data, cmd))
+                xfrc = data.xfrc_applied.at[pelvis, :3].set(force)
+                data = mjx.step(model, data.replace(ctrl=tau / gear, xfrc_applied=xfrc))
+                return (data, cs), None
+
+            (data, cs), _ = jax.lax.scan(substep, (data, cs), None, n_sub)
+            o = observe(data, cmd)
+            down = down | fell(data.qpos, o.rpy, term) | ~jnp.all(jnp.isfinite(data.qpos))
+            return (data, cs, down), record(o, cs.hzd, data.qpos[2], down)
+
+        def episode(cmds, frcs):
+            data = mjx.forward(model, mjx.make_data(model).replace(qpos=home))
+            cs = init_fn(observe(data, cmds[0]))
+            _, recs = jax.lax.scan(tick, (data, cs, jnp.zeros((), bool)), (cmds, frcs))
+            return recs
+
+        return episode
+
+
+class CMujocoEngine:
+    """C MuJoCo on the full-fidelity model with the jitted policy + controller."""
+
+    def __init__(self, policy: EvalPolicy, variant: str = "full"):
+        self.policy = policy
+        self.model = load_mj_model(variant)
+        dt = float(self.model.opt.timestep)
+        self.n_sub = int(round(policy.env.dt / dt))
+        init_fn, step_fn = policy.controller(dt)
+        self.sole = sole_site_ids(self.model)
+        self.pelvis = self.model.body(c.PELVIS_BODY).id
+        term, params = policy.env.config.termination, policy.params
+        gear = jnp.asarray(c.MOTOR_GEAR)
+
+        @jax.jit
+        def control(cs, qpos, qvel, z, cmd):
+            tau, cs = step_fn(params, cs, sensors.hzd_observation(qpos, qvel, z, cmd))
+            return tau / gear, cs
+
+        @jax.jit
+        def observe(cs, qpos, qvel, z, cmd):
+            o = sensors.hzd_observation(qpos, qvel, z, cmd)
+            return record(o, cs.hzd, qpos[2], fell(qpos, o.rpy, term))
+
+        self._control, self._observe = control, observe
+        self._init = jax.jit(
+            lambda qpos, qvel, z, cmd: init_fn(sensors.hzd_observation(qpos, qvel, z, cmd))
+        )
+
+    def episode(self, commands: np.ndarray, forces: np.ndarray, frames=None) -> dict:
+        """commands [T, 2], forces [T, 3] per control tick -> records [T, ...]; stops
+        early after a fall (the rest padded with the fallen record). `frames(model, data)`
+        is called after every tick."""
+        m, d = self.model, mujoco.MjData(self.model)
+        mujoco.mj_resetDataKeyframe(m, d, 0)
+        mujoco.mj_forward(m, d)
+        cs = self._init(d.qpos, d.qvel, d.site_xpos[self.sole, 2], commands[0])
+        recs, down = [], False
+        for t in range(len(commands)):
+            cmd = commands[t].astype(np.float32)
+            d.xfrc_applied[self.pelvis, :3] = forces[t]
+            for _ in range(self.n_sub):
+                ctrl, cs = self._control(cs, d.qpos, d.qvel, d.site_xpos[self.sole, 2], cmd)
+                d.ctrl[:] = np.asarray(ctrl)
+                mujoco.mj_step(m, d)
+            rec = jax.device_get(self._observe(cs, d.qpos, d.qvel, d.site_xpos[self.sole, 2], cmd))
+            down = down or bool(rec["fallen"]) or not np.all(np.isfinite(d.qpos))
+            rec["fallen"] = down
+            recs.append(rec)
+            if frames is not None:
+                frames(m, d)
+            if down:
+                recs += [rec] * (len(commands) - t - 1)
+                break
+        return {k: np.stack([r[k] for r in recs]) for k in recs[0]}
+
+    def batch(self, commands: np.ndarray, forces: np.ndarray) -> dict:
+        outs = [self.episode(cm, fo) for cm, fo in zip(commands, forces, strict=True)]
+        return {k: np.stack([o[k] for o in outs]) for k in outs[0]}
+
+
+def make_engine(name: str, policy: EvalPolicy):
+    """The engine called `name` (one of `ENGINES`) for `policy`."""
+    if name == "mjx":
+        return MJXEngine(policy)
+    if name == "mujoco_full":
+        return CMujocoEngine(policy)
+    raise ValueError(f"unknown engine {name!r}; valid: {list(ENGINES)}")
+
+
+def render_video(policy: EvalPolicy, out_dir: Path, seconds: float = 6.0) -> str:
+    """Render the full model walking at 0.5 m/s with the offscreen renderer; returns the
+    path of walk.mp4 (walk.gif where imageio has no ffmpeg backend)."""
+    import imageio
+
+    sim = CMujocoEngine(policy)
+    dt = policy.env.dt
+    frames = []
+    renderer = mujoco.Renderer(sim.model, 240, 320)
+    every = max(1, int(round((1 / 30) / dt)))
+    counter = {"i": 0}
+
+    def grab(m, d):
+        if counter["i"] % every == 0:
+            renderer.update_scene(d, camera="track")
+            frames.append(renderer.render())
+        counter["i"] += 1
+
+    ticks = int(round(seconds / dt))
+    sim.episode(np.tile(np.float32([0.5, 0.0]), (ticks, 1)), np.zeros((ticks, 3)), frames=grab)
+    renderer.close()
+    path = Path(out_dir) / "walk.mp4"
+    try:
+        imageio.mimsave(path, frames, fps=1.0 / (every * dt))
+    except Exception:  # noqa: BLE001 - no ffmpeg backend: fall back to GIF
+        path.unlink(missing_ok=True)
+        path = Path(out_dir) / "walk.gif"
+        imageio.mimsave(path, frames[::2], duration=2 * every * dt, loop=0)
+    return str(path)
