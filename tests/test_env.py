@@ -1,12 +1,17 @@
-"""The walking environment: Brax API, jit/vmap, rewards, termination, pushes, bad input."""
+"""The walking environment: Brax API, jit/vmap, rewards, termination, pushes, per-step
+tracking metrics, domain randomisation, bad input."""
+
+import functools
 
 import jax
 import jax.numpy as jnp
+import ml_collections
 import numpy as np
 import pytest
 
+from hzd_mjx import policy as pol
 from hzd_mjx.cassie import env as env_lib
-from hzd_mjx.cassie.randomize import randomize_model
+from hzd_mjx.cassie import randomize
 
 MID_ACTION = jnp.full(45, 0.5)
 
@@ -62,9 +67,7 @@ def test_given_command_is_held_through_resample_times(env, jit_env):
     """An evaluation command (passed to reset) is not replaced at `resample_times_s`."""
     _, step = jit_env
     command = jnp.array([0.5, -0.2])
-    state = jax.jit(lambda k: env.reset_with_model(env.mjx_model, k, command))(
-        jax.random.PRNGKey(1)
-    )
+    state = jax.jit(env.reset_with_command)(jax.random.PRNGKey(1), command)
     last = _rollout(step, state, 130)[-1]  # crosses t = 2.5 s
     np.testing.assert_allclose(np.asarray(last.info["command"]), np.asarray(command))
 
@@ -108,35 +111,45 @@ def test_non_finite_state_terminates_without_nan(jit_env):
         assert np.isfinite(float(v))
 
 
-def test_action_latched_only_after_a_switch(jit_env):
+def test_action_latched_only_after_a_switch(env, jit_env):
     reset, step = jit_env
     state = reset(jax.random.PRNGKey(0))
     first = jnp.full(45, 0.4)
     state = step(state, first)
-    np.testing.assert_allclose(np.asarray(state.info["held_action"]), 0.4)
-    assert not bool(state.info["latch_pending"])  # no stance switch in the first 20 ms
+
+    def held(s):
+        return np.asarray(pol.encode_outputs(s.info["latch"].params, env.output_scaling))
+
+    np.testing.assert_allclose(held(state), 0.4, atol=1e-6)
+    assert not bool(state.info["latch"].pending)  # no stance switch in the first 20 ms
     state = step(state, jnp.full(45, 0.9))
-    np.testing.assert_allclose(np.asarray(state.info["held_action"]), 0.4)
+    np.testing.assert_allclose(held(state), 0.4, atol=1e-6)
 
 
 def test_domain_randomization_batches_model(env):
     keys = jax.random.split(jax.random.PRNGKey(0), 3)
-    model, in_axes = randomize_model(env.mjx_model, keys)
-    assert model.body_mass.shape == (3, env.mjx_model.body_mass.shape[0])
+    model, in_axes = randomize.brax_randomization_fn(env.sys, keys)
+    assert model.body_mass.shape == (3, env.sys.body_mass.shape[0])
     assert in_axes.body_mass == 0 and in_axes.geom_size is None
     assert not np.allclose(np.asarray(model.body_mass[0]), np.asarray(model.body_mass[1]))
-    nominal = np.asarray(env.mjx_model.body_mass)
+    nominal = np.asarray(env.sys.body_mass)
     links = nominal > 0
     ratio = np.asarray(model.body_mass)[:, links] / nominal[None, links]
     assert np.all((ratio >= 0.9) & (ratio <= 1.1))
-    feet = np.asarray(env.mjx_model.geom_contype) > 0
+    feet = np.asarray(env.sys.geom_contype) > 0
     friction = np.asarray(model.geom_friction)[:, feet, 0]
     assert np.all((friction >= 0.5) & (friction <= 1.2))
 
-    step = jax.jit(jax.vmap(env.step_with_model, in_axes=(in_axes, 0, 0)))
-    states = jax.vmap(env.reset)(keys)
-    states = step(model, states, jnp.full((3, 45), 0.5))
+    # Brax's wrapper swaps env.sys for each member's model inside vmap.
+    from brax.envs.wrappers.training import DomainRandomizationVmapWrapper
+
+    wrapped = DomainRandomizationVmapWrapper(
+        env, functools.partial(randomize.brax_randomization_fn, rng=keys)
+    )
+    states = jax.jit(wrapped.reset)(keys)
+    states = jax.jit(wrapped.step)(states, jnp.full((3, 45), 0.5))
     assert np.all(np.isfinite(np.asarray(states.obs)))
+    assert env.sys is wrapped.sys  # the nominal model is back after tracing
 
 
 def test_bad_config_and_command_errors(env):
@@ -153,3 +166,66 @@ def test_bad_config_and_command_errors(env):
     with pytest.raises(ValueError, match="vy=-0.4 m/s is outside"):
         env.validate_command((0.0, -0.4))
     np.testing.assert_allclose(env.validate_command((0.5, 0.1)), [0.5, 0.1])
+
+
+def test_step_metrics_report_each_ended_walking_step(env, jit_env):
+    """step_ended marks the ticks in which a walking step ended, and step_abs_error_v*_mps
+    is then |that step's average velocity - command| (0 on other ticks)."""
+    _, step = jit_env
+    command = jnp.array([0.3, 0.1])
+    state = jax.jit(env.reset_with_command)(jax.random.PRNGKey(3), command)
+    assert float(state.metrics["step_ended"]) == 0.0
+    ended = 0
+    for _ in range(40):  # 0.8 s: at least two 0.35 s steps
+        before = int(state.info["ctrl_state"].num_steps)
+        state = step(state, MID_ACTION)
+        cs = state.info["ctrl_state"]
+        m = {k: float(v) for k, v in state.metrics.items()}
+        assert m["step_ended"] == float(int(cs.num_steps) > before)
+        err = np.abs(np.asarray(cs.step_velocity) - np.asarray(command)) * m["step_ended"]
+        np.testing.assert_allclose(
+            [m["step_abs_error_vx_mps"], m["step_abs_error_vy_mps"]], err, atol=1e-6
+        )
+        ended += int(m["step_ended"])
+    assert ended >= 2 and ended == int(state.info["ctrl_state"].num_steps)
+
+
+def test_randomization_fn_is_one_draw_of_the_config_ranges(env):
+    key = jax.random.PRNGKey(4)
+    one = randomize.make_randomization_fn(env.config.randomize)(env.sys, key)
+    expected = env.sys.tree_replace(randomize.randomized_fields(env.sys, key))
+    for name in randomize.RANDOMIZED_FIELDS:
+        np.testing.assert_array_equal(np.asarray(getattr(one, name)), getattr(expected, name))
+    narrow = env_lib.default_config().randomize
+    narrow.friction_range = (0.7, 0.7)
+    fixed = randomize.make_randomization_fn(narrow)(env.sys, key)
+    feet = np.asarray(env.sys.geom_contype) > 0
+    np.testing.assert_allclose(np.asarray(fixed.geom_friction)[feet, 0], 0.7)
+    batched, in_axes = randomize.brax_randomization_fn(env.sys, jax.random.split(key, 2))
+    np.testing.assert_array_equal(
+        np.asarray(batched.body_mass[1]),
+        np.asarray(
+            randomize.make_randomization_fn()(env.sys, jax.random.split(key, 2)[1]).body_mass
+        ),
+    )
+    assert batched.geom_size.shape == env.sys.geom_size.shape  # unrandomised leaves unbatched
+
+
+def test_randomize_section_is_env_config():
+    cfg = env_lib.default_config()
+    assert cfg.randomize.enabled is False
+    env_lib.apply_overrides(cfg, {"randomize.enabled": True, "randomize.mass_scale_range": (1, 2)})
+    env_lib.validate_config(cfg)
+    with pytest.raises(ValueError, match="randomize.friction_range must satisfy 0 <= low <= high"):
+        env_lib.apply_overrides(cfg, {"randomize.friction_range": (1.0, 0.5)})
+        env_lib.validate_config(cfg)
+    cfg.randomize.friction_range = (0.5, 1.2)
+    with pytest.raises(ValueError, match="randomize.damping_scale_range must be two numbers"):
+        cfg.randomize.damping_scale_range = (0.5,)
+        randomize.make_randomization_fn(cfg.randomize)
+    cfg.randomize.damping_scale_range = (0.8, 1.2)
+    untyped = ml_collections.ConfigDict(dict(cfg.randomize.to_dict(), enabled="yes"))
+    with pytest.raises(ValueError, match="randomize.enabled must be true or false"):
+        randomize.validate_config(untyped)
+    with pytest.raises(KeyError, match="unknown config key 'randomize.frictoin_range'"):
+        env_lib.apply_overrides(cfg, {"randomize.frictoin_range": (0, 1)})

@@ -1,4 +1,5 @@
-"""Tests for hzd_mjx.policy (pure JAX/flax, no MuJoCo)."""
+"""Tests for hzd_mjx.policy: network, observation normalisation, output decoding (pure
+JAX/flax, no MuJoCo)."""
 
 import jax
 import jax.numpy as jnp
@@ -6,11 +7,11 @@ import numpy as np
 import pytest
 
 from hzd_mjx.cassie import constants
+from hzd_mjx.hzd.controller import HZDParams
 from hzd_mjx.policy import (
     NUM_OBS,
     OBS_NAMES,
     HZDPolicyNetwork,
-    PolicyOutput,
     bezier_degree_from_num_outputs,
     count_params,
     decode_outputs,
@@ -103,7 +104,7 @@ def test_decode_shapes_and_layout():
     scaling = default_output_scaling(_nominal_alpha(), 0.2)
     y = jax.random.uniform(jax.random.PRNGKey(3), (2, 3, 45))
     out = decode_outputs(y, scaling, 3)
-    assert isinstance(out, PolicyOutput)
+    assert isinstance(out, HZDParams)
     assert out.alpha.shape == (2, 3, 10, 4)
     assert out.kd_scale.shape == (2, 3)
     assert out.kfp.shape == (2, 3, 2) and out.kt.shape == (2, 3, 2)

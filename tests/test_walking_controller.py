@@ -9,20 +9,17 @@ from mujoco import mjx
 
 from hzd_mjx import policy as pol
 from hzd_mjx.cassie import sensors
-from hzd_mjx.cassie.env import default_config, output_scaling_from_config
-from hzd_mjx.es import train as es_train
+from hzd_mjx.cassie.env import default_config
 from hzd_mjx.hzd import controller as hzd
 from hzd_mjx.walking_controller import make_walking_controller
 
 
 def test_walking_controller_matches_env(env, jit_env):
     _, step = jit_env
-    spec, theta = es_train.make_policy_spec(env, jax.random.PRNGKey(0))
+    spec, theta = pol.make_policy_spec(env, jax.random.PRNGKey(0))
     theta = theta + 0.05 * jax.random.normal(jax.random.PRNGKey(1), theta.shape)
     command = jnp.array([0.3, 0.0])
-    state = jax.jit(lambda k: env.reset_with_model(env.mjx_model, k, command))(
-        jax.random.PRNGKey(2)
-    )
+    state = jax.jit(env.reset_with_command)(jax.random.PRNGKey(2), command)
     data0 = state.pipeline_state
     ticks = 3
     for _ in range(ticks):
@@ -31,14 +28,14 @@ def test_walking_controller_matches_env(env, jit_env):
     init_fn, step_fn = make_walking_controller(
         dt_s=env.mj_model.opt.timestep, tick_substeps=env.n_substeps, unravel=spec.unravel
     )
-    sole = env._sole_ids
+    sole = env.sole_site_ids
 
     @jax.jit
     def substep(carry, theta):
         data, cs = carry
         obs = sensors.hzd_observation(data.qpos, data.qvel, data.site_xpos[sole, 2], command)
         tau, cs = step_fn(theta, cs, obs)
-        data = mjx.step(env.mjx_model, data.replace(ctrl=tau / env._gear))
+        data = mjx.step(env.sys, data.replace(ctrl=tau / env.motor_gear))
         return data, cs
 
     obs0 = sensors.hzd_observation(data0.qpos, data0.qvel, data0.site_xpos[sole, 2], command)
@@ -50,7 +47,7 @@ def test_walking_controller_matches_env(env, jit_env):
     )
     np.testing.assert_allclose(
         np.asarray(carry[1].params.alpha),
-        np.asarray(env.params_from_action(state.info["held_action"]).alpha),
+        np.asarray(state.info["latch"].params.alpha),
         atol=1e-6,
     )
 
@@ -84,7 +81,7 @@ def test_policy_is_reflection_equivariant_only_with_mirrored_inputs(mirror):
         tick_substeps=10,
         network=network,
         unravel=unravel,
-        output_scaling=output_scaling_from_config(env_cfg.policy, 3),
+        output_scaling=pol.output_scaling_from_config(env_cfg.policy, 3),
         mirror_observation=mirror,
     )
     obs = _lateral_obs(jax.random.PRNGKey(2))
@@ -103,3 +100,26 @@ def test_policy_is_reflection_equivariant_only_with_mirrored_inputs(mirror):
         np.testing.assert_allclose(np.asarray(tau_m), expected, atol=1e-3)
     else:
         assert np.max(np.abs(np.asarray(tau_m) - expected)) > 1.0  # N·m
+
+
+def test_latch_takes_fresh_params_only_at_a_pending_tick():
+    """The one latch: fresh parameters are held at the first tick after init or a switch."""
+    from hzd_mjx import walking_controller as wc
+
+    nominal = hzd.nominal_params()
+    fresh = nominal.replace(kfp=jnp.array([0.1, 0.2]))
+    later = nominal.replace(kfp=jnp.array([0.5, 0.5]))
+    latch = wc.latch_init(nominal)
+    assert bool(latch.pending)
+    not_a_tick = wc.latch_take(latch, fresh, at_tick=False)
+    np.testing.assert_array_equal(np.asarray(not_a_tick.params.kfp), np.asarray(nominal.kfp))
+    assert bool(not_a_tick.pending)
+    latch = wc.latch_take(latch, fresh)
+    np.testing.assert_array_equal(np.asarray(latch.params.kfp), np.float32([0.1, 0.2]))
+    assert not bool(latch.pending)
+    latch = wc.latch_take(wc.latch_rearm(latch, jnp.asarray(False)), later)
+    np.testing.assert_array_equal(
+        np.asarray(latch.params.kfp), np.float32([0.1, 0.2])
+    )  # no switch: held
+    latch = wc.latch_take(wc.latch_rearm(latch, jnp.asarray(True)), later)
+    np.testing.assert_array_equal(np.asarray(latch.params.kfp), np.float32([0.5, 0.5]))

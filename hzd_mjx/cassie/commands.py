@@ -1,0 +1,83 @@
+"""What the walking task asks for: velocity commands (``env.command``) and pushes
+(``env.push``), sampled per episode. Pure functions of a key and the config section."""
+
+import jax
+import jax.numpy as jnp
+import ml_collections
+import numpy as np
+
+
+def default_command_config() -> ml_collections.ConfigDict:
+    """The ``env.command`` section: uniform ranges (m/s, heading frame), the episode times
+    (s) at which a new command is drawn, and the probability of a zero command."""
+    cfg = ml_collections.ConfigDict()
+    cfg.vx_range_mps = (-0.5, 1.0)
+    cfg.vy_range_mps = (-0.3, 0.3)
+    cfg.resample_times_s = (5.0,)
+    cfg.zero_probability = 0.1
+    return cfg
+
+
+def default_push_config() -> ml_collections.ConfigDict:
+    """The ``env.push`` section: one horizontal push on the pelvis per episode, with
+    ``probability``, magnitude (N), start time (s) and duration (s)."""
+    cfg = ml_collections.ConfigDict()
+    cfg.probability = 0.0
+    cfg.magnitude_range_N = (0.0, 50.0)
+    cfg.start_range_s = (2.0, 8.0)
+    cfg.duration_s = 0.5
+    return cfg
+
+
+def sample_command(rng: jax.Array, cfg: ml_collections.ConfigDict) -> jax.Array:
+    """Uniform command [2] (m/s) in the configured ranges; zero with ``zero_probability``."""
+    k1, k2, k3 = jax.random.split(rng, 3)
+    vx = jax.random.uniform(k1, (), minval=cfg.vx_range_mps[0], maxval=cfg.vx_range_mps[1])
+    vy = jax.random.uniform(k2, (), minval=cfg.vy_range_mps[0], maxval=cfg.vy_range_mps[1])
+    zero = jax.random.uniform(k3) < cfg.zero_probability
+    return jnp.where(zero, 0.0, jnp.stack([vx, vy]))
+
+
+def validate_command(command, cfg: ml_collections.ConfigDict) -> np.ndarray:
+    """Host-side check of a fixed command [2] (m/s); raises ValueError outside the ranges."""
+    cmd = np.asarray(command, dtype=np.float64).reshape(-1)
+    if cmd.shape != (2,) or not np.all(np.isfinite(cmd)):
+        raise ValueError(f"command must be two finite numbers (vx, vy) in m/s, got {command!r}")
+    for value, (lo, hi), name in (
+        (cmd[0], cfg.vx_range_mps, "vx"),
+        (cmd[1], cfg.vy_range_mps, "vy"),
+    ):
+        if not lo - 1e-9 <= value <= hi + 1e-9:
+            raise ValueError(f"command {name}={value:g} m/s is outside [{lo:g}, {hi:g}] m/s")
+    return cmd.astype(np.float32)
+
+
+def sample_push(rng: jax.Array, cfg: ml_collections.ConfigDict) -> dict:
+    """Push schedule: force [3] (N, horizontal, random direction), start and end (s)."""
+    k1, k2, k3, k4 = jax.random.split(rng, 4)
+    mag = jax.random.uniform(
+        k1, (), minval=cfg.magnitude_range_N[0], maxval=cfg.magnitude_range_N[1]
+    )
+    angle = jax.random.uniform(k2, (), minval=-jnp.pi, maxval=jnp.pi)
+    start = jax.random.uniform(k3, (), minval=cfg.start_range_s[0], maxval=cfg.start_range_s[1])
+    on = jax.random.uniform(k4) < cfg.probability
+    force = jnp.where(on, mag, 0.0) * jnp.stack([jnp.cos(angle), jnp.sin(angle), 0.0])
+    return {"push_force_N": force, "push_start_s": start, "push_end_s": start + cfg.duration_s}
+
+
+def check_range(name: str, lo_hi) -> tuple[float, float]:
+    """(low, high) as floats; raises ValueError naming ``name`` unless low <= high."""
+    lo, hi = (float(v) for v in lo_hi)
+    if not lo <= hi:
+        raise ValueError(f"{name} must be (low, high) with low <= high, got {tuple(lo_hi)}")
+    return lo, hi
+
+
+def validate_config(command_cfg, push_cfg) -> None:
+    """Raise ValueError naming the first bad ``env.command`` or ``env.push`` setting."""
+    check_range("command.vx_range_mps", command_cfg.vx_range_mps)
+    check_range("command.vy_range_mps", command_cfg.vy_range_mps)
+    check_range("push.magnitude_range_N", push_cfg.magnitude_range_N)
+    check_range("push.start_range_s", push_cfg.start_range_s)
+    if not 0.0 <= push_cfg.probability <= 1.0:
+        raise ValueError(f"push.probability must be in [0, 1], got {push_cfg.probability}")
