@@ -1,9 +1,10 @@
-"""The sharded ES generation over 4 (forced host) CPU devices equals the single-device one.
+"""The ES generation over a mesh of 4 (forced host) CPU devices, and over a mesh of 1,
+equals the textbook one-device generation (ask -> vmap rollout -> tell, no mesh).
 
 XLA's host device count is fixed when JAX initialises, so the comparison runs in a
 subprocess: this file, run as a script (``python tests/test_distributed.py``), builds the tiny
-config, runs 2 generations with `make_generation_fn` and 2 with `make_sharded_generation_fn`
-over 4 devices from the same TrainState, and prints the differences as JSON.
+config, runs 2 generations of the reference and 2 of `make_generation_fn` over 4 and over 1
+devices from the same TrainState, and prints the differences as JSON.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ TINY = {
     "train.episode_length_ticks": 3,
     "env.command.resample_times_s": (),
 }
-# Not bit-identical (see hzd_mjx/es/distributed.py): the gradient is one [H] @ [H, D] product
+# Not bit-identical (see hzd_mjx/es/generation.py): the gradient is one [H] @ [H, D] product
 # on one device and 4 partial products added by the psum on 4 (another summation order); XLA
 # fuses mean +- sigma * noise differently in the two programs (FMA or not); the vmapped rollout
 # is compiled for 8 members there and 2 here, and its kernels round differently. Measured:
@@ -61,8 +62,37 @@ def _compare(ref: tuple, other: tuple) -> dict:
     }
 
 
+def _reference_generation_fn(env, spec, strategy, cfg):
+    """The one-device generation without a mesh: ask, vmap rollout, tell."""
+    import jax
+    import jax.numpy as jnp
+
+    from hzd_mjx.es import generation as es_gen
+    from hzd_mjx.es.rollout import chunked_vmap, make_rollout_fn
+
+    pop, episodes = int(cfg.population_size), int(cfg.episodes_per_member)
+    rollout = make_rollout_fn(env, spec.apply, int(cfg.episode_length_ticks))
+    batched = chunked_vmap(rollout, int(cfg.chunk_size), pop * episodes)
+
+    def generation(ts):
+        key, k_ask, k_env = jax.random.split(ts.key, 3)
+        population, noise = strategy.ask(k_ask, ts.es_state)
+        members = jnp.repeat(population, episodes, axis=0)
+        pair_of_member = jnp.arange(pop) % (pop // 2)
+        keys = es_gen.member_episode_keys(k_env, pair_of_member, episodes, str(cfg.episode_keys))
+        records = es_gen.member_records(batched(members, keys))
+        fitness = records["return"].reshape(pop, episodes).mean(axis=1)
+        es_state, es_metrics = strategy.tell(ts.es_state, noise, fitness)
+        new = ts.replace(es_state=es_state, key=key, generation=ts.generation + 1)
+        return new, es_gen.generation_metrics(es_metrics, records)
+
+    return generation
+
+
 def _check(num_generations: int = 2) -> dict:
     """Runs in the subprocess (XLA_FLAGS already forces NUM_DEVICES host devices)."""
+    import tempfile
+
     import jax
     import numpy as np
 
@@ -70,15 +100,18 @@ def _check(num_generations: int = 2) -> dict:
     jax.config.update("jax_compilation_cache_dir", cache)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
-    from hzd_mjx import train as cli
+    from hzd_mjx import policy as pol
     from hzd_mjx.cassie.env import CassieWalk
     from hzd_mjx.es import distributed as dist
     from hzd_mjx.es import train as es_train
+    from hzd_mjx.es.generation import make_generation_fn
+    from hzd_mjx.runs.checkpoint import CheckpointManager
+    from hzd_mjx.runs.config import build_config, override
 
-    cfg = cli.build_config("small", [])
-    cli.apply_overrides(cfg, TINY)
+    cfg = build_config("small", [])
+    override(cfg, TINY)
     env = CassieWalk(cfg.env)
-    spec, theta0 = es_train.make_policy_spec(env, jax.random.PRNGKey(int(cfg.train.seed)))
+    spec, theta0 = pol.make_policy_spec(env, jax.random.PRNGKey(int(cfg.train.seed)))
     strategy = es_train.make_strategy(cfg.train)
     ts0 = es_train.init_train_state(jax.random.PRNGKey(1), theta0, strategy)
     result: dict = {"num_devices": len(jax.devices())}
@@ -86,7 +119,7 @@ def _check(num_generations: int = 2) -> dict:
     try:
         bad = cfg.train.copy_and_resolve_references()
         bad.population_size = 6
-        dist.make_sharded_generation_fn(env, spec, es_train.make_strategy(bad), bad)
+        make_generation_fn(env, spec.apply, es_train.make_strategy(bad), bad, dist.make_mesh())
         result["value_error"] = None
     except ValueError as e:
         result["value_error"] = str(e)
@@ -99,37 +132,45 @@ def _check(num_generations: int = 2) -> dict:
             metrics.append({k: float(np.asarray(v)) for k, v in m.items()})
         return ts, means, metrics
 
-    single = jax.jit(es_train.make_generation_fn(env, spec, strategy, cfg.train))
+    single = jax.jit(_reference_generation_fn(env, spec, strategy, cfg.train))
     ref = run(single.lower(ts0).compile(), ts0)
 
     for n in (NUM_DEVICES, 1):
-        gen = dist.make_sharded_generation_fn(
-            env, spec, strategy, cfg.train, devices=jax.devices()[:n]
-        )
-        ts_in = dist.replicate(ts0, gen.mesh)
+        mesh = dist.make_mesh(jax.devices()[:n])
+        gen = make_generation_fn(env, spec.apply, strategy, cfg.train, mesh)
+        ts_in = dist.replicate(ts0, mesh)
         compiled = jax.jit(gen).lower(ts_in).compile()
         out = run(compiled, ts_in)
         hlo = compiled.as_text()
         result[f"devices_{n}"] = {
-            "mesh_devices": int(gen.mesh.devices.size),
+            "mesh_devices": int(mesh.devices.size),
             "output_devices": len(out[0].es_state.mean.sharding.device_set),
             "hlo_has_all_gather": "all-gather" in hlo,
             "hlo_has_all_reduce": "all-reduce" in hlo,
             **_compare(ref, out),
         }
-    # The trainer itself picks the sharded path when it sees several devices, and its
-    # checkpoints (host copies of the replicated state) restore.
-    import tempfile
-
+    # The trainer itself spreads the population over every device it sees, and host copies
+    # of its replicated state checkpoint and restore onto the mesh.
+    train_cfg = cfg.train.copy_and_resolve_references()
+    train_cfg.num_generations = 1
+    trainer = es_train.make_trainer(env, train_cfg)
+    ts, _ = trainer.generation(trainer.init())
+    params = ts.es_state.mean
     with tempfile.TemporaryDirectory() as tmp:
-        train_cfg = cfg.train.copy_and_resolve_references()
-        train_cfg.num_generations = 1
-        _, params, history = es_train.train(env, train_cfg, run_dir=tmp)
+        with CheckpointManager(os.path.join(tmp, "checkpoints"), max_to_keep=3) as manager:
+            host = dist.host_copy(ts)
+            manager.save(int(ts.generation), host, {})
+            restored, _ = manager.restore(target=host)
+        back = trainer.replicate(restored)
         result["train_sharded"] = {
             "params_devices": len(params.sharding.device_set),
             "finite": bool(np.all(np.isfinite(np.asarray(params)))),
-            "generations": len(history),
+            "generations": int(ts.generation),
             "checkpoints": sorted(os.listdir(os.path.join(tmp, "checkpoints"))),
+            "restored_devices": len(back.es_state.mean.sharding.device_set),
+            "restored_equal": bool(
+                np.array_equal(np.asarray(back.es_state.mean), np.asarray(params))
+            ),
         }
     return result
 
@@ -214,3 +255,4 @@ def test_trainer_shards_over_all_devices_and_checkpoints(check_result):
     assert r["params_devices"] == NUM_DEVICES
     assert r["finite"] and r["generations"] == 1
     assert r["checkpoints"] == ["1"]
+    assert r["restored_devices"] == NUM_DEVICES and r["restored_equal"]
