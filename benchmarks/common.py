@@ -88,8 +88,19 @@ def write_results(name: str, payload: dict, summary_line: str) -> Path:
 
 def set_solver_iterations(env, iterations: int, ls_iterations: int) -> None:
     """Give `env` (a `CassieWalk`) these Newton / line-search iterations, in its MuJoCo
-    model and in the MJX model built from it."""
+    model and in the MJX model built from it (`env.sys`)."""
     from mujoco import mjx
 
     env.mj_model.opt.iterations, env.mj_model.opt.ls_iterations = iterations, ls_iterations
-    env.mjx_model = mjx.put_model(env.mj_model)
+    env.sys = mjx.put_model(env.mj_model)
+
+
+def fmt_rate(x: float | None, digits: int = 3) -> str:
+    """A rate for a table: 1.234 M, 56.7 K, 89 or — (None)."""
+    if x is None:
+        return "—"
+    if abs(x) >= 1e6:
+        return f"{x / 1e6:.{digits}f} M"
+    if abs(x) >= 1e3:
+        return f"{x / 1e3:.{digits}f} K"
+    return f"{x:.{digits}g}"

@@ -32,10 +32,7 @@ _TRITON_FLAG = "--xla_gpu_triton_gemm_any=true"
 
 
 def _worker(variant: str, population: int, ticks: int, parts: bool) -> dict:
-    import jax
-    import jax.numpy as jnp
-
-    from benchmarks.common import set_solver_iterations, timed
+    from benchmarks.common import set_solver_iterations
     from benchmarks.physics_sps import raw_mjx_sps
     from benchmarks.train_sps import generation_sps
     from hzd_mjx.cassie.env import make_env
@@ -52,33 +49,23 @@ def _worker(variant: str, population: int, ticks: int, parts: bool) -> dict:
     }
     if not parts:
         return out
-    steps = population * ticks * env.n_substeps
     out["raw_physics"] = raw_mjx_sps(env.mj_model, population, ticks * env.n_substeps)
+    out["env_constant_action"] = _constant_action_sps(env, population, ticks)
+    out["ask_tell"] = _ask_tell(env, population)
+    return out
 
-    nominal = jnp.full((env.action_size,), 0.5, jnp.float32)
 
-    def env_only(key):
-        state = env.reset(key)
+def _ask_tell(env, population: int) -> dict:
+    """ES ask + tell alone (random fitness) at `population`, jitted."""
+    import jax
 
-        def body(s, _):
-            return env.step(s, nominal), None
-
-        state, _ = jax.lax.scan(body, state, None, ticks)
-        return state.reward
-
-    keys = jax.random.split(jax.random.PRNGKey(0), population)
-    compile_s, run_s, _ = timed(jax.jit(jax.vmap(env_only)), keys)
-    out["env_constant_action"] = {
-        "compile_s": compile_s,
-        "call_s": run_s,
-        "physics_steps_per_s": steps / run_s,
-    }
-
+    from benchmarks.common import timed
+    from hzd_mjx import policy as pol
     from hzd_mjx.es import train as es_train
 
     cfg = es_train.default_config()
     cfg.population_size = population
-    spec, theta0 = es_train.make_policy_spec(env, jax.random.PRNGKey(0))
+    _, theta0 = pol.make_policy_spec(env, jax.random.PRNGKey(0))
     strategy = es_train.make_strategy(cfg)
     es_state = strategy.init(jax.random.PRNGKey(1), theta0)
 
@@ -88,8 +75,29 @@ def _worker(variant: str, population: int, ticks: int, parts: bool) -> dict:
         return strategy.tell(state, noise, fitness)[0]
 
     compile_s, run_s, _ = timed(jax.jit(ask_tell), es_state, jax.random.PRNGKey(2))
-    out["ask_tell"] = {"compile_s": compile_s, "call_s": run_s}
-    return out
+    return {"compile_s": compile_s, "call_s": run_s}
+
+
+def _constant_action_sps(env, population: int, ticks: int) -> dict:
+    """The env under the constant nominal action (every output 0.5: HZD controller +
+    physics, no policy), `population` episodes of `ticks` ticks through the ES rollout
+    (`hzd_mjx.es.rollout`), jitted at batch = population."""
+    import jax
+    import jax.numpy as jnp
+
+    from benchmarks.common import timed
+    from hzd_mjx.es.rollout import make_rollout_fn
+
+    nominal = jnp.full((env.action_size,), 0.5, jnp.float32)
+    rollout = make_rollout_fn(env, lambda _, obs: nominal, ticks)
+    episodes = jax.jit(jax.vmap(rollout, in_axes=(None, 0)))
+    keys = jax.random.split(jax.random.PRNGKey(0), population)
+    compile_s, run_s, _ = timed(episodes, jnp.zeros(()), keys)
+    return {
+        "compile_s": compile_s,
+        "call_s": run_s,
+        "physics_steps_per_s": population * ticks * env.n_substeps / run_s,
+    }
 
 
 def _run_variant(variant: str, args) -> dict:

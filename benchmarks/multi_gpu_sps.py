@@ -3,14 +3,14 @@
     python -m benchmarks.multi_gpu_sps --devices 1 2 4 8 --population 4096 --ticks 50
     python -m benchmarks.multi_gpu_sps --devices 1 2 4 8 --population 1024 --weak
 
-For each device count n (the first n of `jax.devices()`), one jitted
-`make_sharded_generation_fn` generation (noise of the own pairs, rollouts of the own members,
-all-gather of the returns, psum of the gradient, Adam step) is compiled and timed (median of
-`--repeats` runs after the first). Strong scaling (default): the whole population is
-`--population` at every n. `--weak`: `--population` members per device (n x that in all).
-Run from the repository root with it on PYTHONPATH (benchmarks/gpu_env.sh sets that).
-Reports physics steps/s and policy (control-tick) steps/s; scaling efficiency is
-sps_n / (n * sps_1), 1.0 = perfect.
+For each device count n (the first n of `jax.devices()`), one jitted ES generation over a
+mesh of those devices (`benchmarks.train_sps.generation_sps`: noise of the own pairs,
+rollouts of the own members, all-gather of the returns, psum of the gradient, Adam step)
+is compiled and timed (median of `--repeats` runs after the first). Strong scaling
+(default): the whole population is `--population` at every n. `--weak`: `--population`
+members per device (n x that in all). Run from the repository root with it on PYTHONPATH
+(benchmarks/gpu_env.sh sets that). Reports physics steps/s and policy (control-tick)
+steps/s; scaling efficiency is sps_n / (n * sps_1), 1.0 = perfect.
 
 CPU smoke check with forced host devices (tiny sizes, nothing written):
 
@@ -23,38 +23,10 @@ import sys
 
 import jax
 
-from benchmarks.common import peak_memory_bytes, timed, write_results
+from benchmarks.common import write_results
+from benchmarks.train_sps import generation_sps
 from hzd_mjx.cassie.env import make_env
 from hzd_mjx.es import distributed as dist
-from hzd_mjx.es import train as es_train
-
-
-def sharded_generation_sps(env, devices, population: int, ticks: int, repeats: int) -> dict:
-    """Times one sharded generation of `population` members x `ticks` ticks on `devices`."""
-    cfg = es_train.default_config()
-    cfg.population_size = population
-    cfg.episode_length_ticks = ticks
-    spec, theta0 = es_train.make_policy_spec(env, jax.random.PRNGKey(0))
-    strategy = es_train.make_strategy(cfg)
-    gen = dist.make_sharded_generation_fn(env, spec, strategy, cfg, devices=devices)
-    ts = dist.replicate(
-        es_train.init_train_state(jax.random.PRNGKey(1), theta0, strategy), gen.mesh
-    )
-    compile_s, run_s, (_, metrics) = timed(jax.jit(gen), ts, repeats=repeats)
-    ticks_total = population * ticks
-    return {
-        "num_devices": len(devices),
-        "population": population,
-        "members_per_device": population // len(devices),
-        "ticks": ticks,
-        "substeps_per_tick": env.n_substeps,
-        "compile_s": compile_s,
-        "generation_s": run_s,
-        "physics_steps_per_s": ticks_total * env.n_substeps / run_s,
-        "policy_steps_per_s": ticks_total / run_s,
-        "fall_rate": float(metrics["training/fall_rate"]),
-        "peak_gpu_memory_bytes": peak_memory_bytes(),
-    }
 
 
 def main(argv=None) -> int:
@@ -86,7 +58,7 @@ def main(argv=None) -> int:
     rows = []
     for n in counts:
         pop = args.population * (n if args.weak else 1)
-        row = sharded_generation_sps(env, available[:n], pop, args.ticks, args.repeats)
+        row = generation_sps(env, pop, args.ticks, devices=available[:n], repeats=args.repeats)
         base = rows[0]["physics_steps_per_s"] if rows else row["physics_steps_per_s"]
         row["speedup"] = row["physics_steps_per_s"] / base
         row["scaling_efficiency"] = row["speedup"] / n

@@ -5,7 +5,7 @@
 `benchmarks/levers.py` measures how much faster an ES generation runs with fewer Newton /
 line-search iterations than the training model's 4 / 8. This script measures what the
 motion loses: the policy of RUN_DIR walks the evaluation's 21 tracking commands (20 s each,
-`hzd_mjx.evaluate.Protocol`) in the MJX training model once per solver setting, and each
+`hzd_mjx.evaluation.Protocol`) in the MJX training model once per solver setting, and each
 setting is compared with the shipped one: falls, the tracking error of every command
 (step-averaged, last 10 s, as in the evaluation), and the largest change of any command's
 steady-state mean velocity. Runs on CPU (about 30 s per setting on 2 cores after
@@ -23,23 +23,24 @@ import numpy as np
 SETTINGS = ((4, 8), (8, 16), (2, 4), (1, 2))
 
 
-def _track(run_dir: Path, params: np.ndarray, iterations: int, ls_iterations: int) -> dict:
+def _track(run_dir: Path, iterations: int, ls_iterations: int) -> dict:
     from benchmarks.common import set_solver_iterations
-    from hzd_mjx import evaluate as ev
+    from hzd_mjx import evaluation
 
-    policy = ev._Policy(run_dir, params)
+    policy = evaluation.load_inputs(run_dir).policy
     set_solver_iterations(policy.env, iterations, ls_iterations)
-    proto = ev.Protocol()
+    proto = evaluation.Protocol()
     dt = policy.env.dt
-    cmds, rec, rows = ev.run_tracking(lambda c, f: ev.run_mjx(policy, c, f), proto, dt)
+    cmds, rec, rows = evaluation.run_tracking(evaluation.MJXEngine(policy).batch, proto, dt)
+    summary = evaluation.tracking_summary(rows)
     # Steady-state mean velocity per command [21, 2] (m/s): the last 10 s of each episode.
     steady = rec["velocity"][:, int(proto.steady_state_from_s / dt) :].mean(axis=1)
     return {
         "iterations": iterations,
         "ls_iterations": ls_iterations,
-        "falls": int(sum(r["fell"] for r in rows)),
+        "falls": summary["falls"],
         "fell": [bool(r["fell"]) for r in rows],
-        "tracking_abs_error_max_mps": float(max(r["max_abs_error_mps"] for r in rows)),
+        "tracking_abs_error_max_mps": summary["tracking_abs_error_max_mps"],
         "tracking_abs_error_per_command_mps": [r["max_abs_error_mps"] for r in rows],
         "steady_velocity_mps": np.asarray(steady).tolist(),
         "commands_mps": [list(c) for c in cmds],
@@ -52,17 +53,14 @@ def main() -> None:
     )
     parser.add_argument("run_dir", type=Path, help="run or experiment directory (params.npz)")
     args = parser.parse_args()
-    params_path = args.run_dir / "params.npz"
-    if not params_path.is_file():
+    if not (args.run_dir / "params.npz").is_file():
         parser.error(f"no params.npz in {args.run_dir}")
 
     from benchmarks.common import write_results
-    from hzd_mjx.checkpoint import load_params_portable
 
-    params = np.asarray(load_params_portable(params_path, expected_dim=5069)[0])
     rows = []
     for it, ls in SETTINGS:
-        row = _track(args.run_dir, params, it, ls)
+        row = _track(args.run_dir, it, ls)
         rows.append(row)
         print(
             f"iterations {it} / ls {ls}: {row['falls']} falls, worst tracking error "

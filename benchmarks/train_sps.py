@@ -5,9 +5,10 @@
 
 For each population P, in the same process: (1) raw `mjx.step` of the training model at
 batch P for as many physics steps as one episode has; (2) one jitted ES generation
-(ask, P rollouts of `--ticks` control ticks with the HZD controller and the policy at
-every tick, tell). Reports physics steps/s, policy steps/s, simulated seconds per wall
-second, and the ratio trainer / raw (1.0 = the controller, policy and ES cost nothing).
+(`hzd_mjx.es.train.make_trainer`: ask, P rollouts of `--ticks` control ticks with the HZD
+controller and the policy at every tick, tell). Reports physics steps/s, policy steps/s,
+simulated seconds per wall second, and the ratio trainer / raw (1.0 = the controller,
+policy and ES cost nothing).
 Writes the JSON, a line in RESULTS.md and a PNG beside the JSON: physics steps/s and peak
 GPU memory against the population.
 """
@@ -24,18 +25,31 @@ from hzd_mjx.cassie.env import make_env
 from hzd_mjx.es import train as es_train
 
 
-def generation_sps(env, population: int, ticks: int) -> dict:
+def generation_sps(env, population: int, ticks: int, devices=None, repeats: int = 3) -> dict:
+    """Times the jitted ES generation of `hzd_mjx.es.train.make_trainer` (ask, `population`
+    rollouts of `ticks` control ticks, tell) on `devices` (default: the first device), the
+    population split over them: compile + first call, then the median of `repeats` calls,
+    each on the state the previous one returned (the generation donates its input). The
+    fall rate is the first generation's, so variants of one setting compare on the same
+    parameters."""
     cfg = es_train.default_config()
     cfg.population_size = population
     cfg.episode_length_ticks = ticks
-    spec, theta0 = es_train.make_policy_spec(env, jax.random.PRNGKey(0))
-    strategy = es_train.make_strategy(cfg)
-    ts = es_train.init_train_state(jax.random.PRNGKey(1), theta0, strategy)
-    gen = jax.jit(es_train.make_generation_fn(env, spec, strategy, cfg))
-    compile_s, run_s, (_, metrics) = timed(gen, ts)
+    devices = list(devices or jax.devices()[:1])
+    trainer = es_train.make_trainer(env, cfg, devices=devices)
+    carry = {"ts": trainer.init()}
+
+    def generation():
+        carry["ts"], metrics = trainer.generation(carry["ts"])
+        carry.setdefault("first", metrics)
+        return metrics
+
+    compile_s, run_s, _ = timed(generation, repeats=repeats)
     steps = population * ticks * env.n_substeps
     return {
+        "num_devices": len(devices),
         "population": population,
+        "members_per_device": population // len(devices),
         "ticks": ticks,
         "substeps_per_tick": env.n_substeps,
         "compile_s": compile_s,
@@ -43,7 +57,7 @@ def generation_sps(env, population: int, ticks: int) -> dict:
         "physics_steps_per_s": steps / run_s,
         "policy_steps_per_s": population * ticks / run_s,
         "sim_seconds_per_wall_second": population * ticks * env.dt / run_s,
-        "fall_rate": float(metrics["training/fall_rate"]),
+        "fall_rate": float(carry["first"]["training/fall_rate"]),
         "peak_gpu_memory_bytes": peak_memory_bytes(),
     }
 

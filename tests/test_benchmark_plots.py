@@ -1,6 +1,6 @@
 """The benchmark plots draw from results rows alone (no GPU, no timing)."""
 
-from benchmarks import compare, train_sps
+from benchmarks import sweeps, train_sps
 
 
 def _rows(memory):
@@ -29,5 +29,5 @@ def test_train_sps_plot_with_and_without_gpu_memory(tmp_path):
 def test_compare_plot_linear_and_log(tmp_path):
     for log_y in (False, True):
         path = tmp_path / f"sweep-{log_y}.png"
-        assert compare._plot(_rows(True), "population", "P", "t", path, log_y) is None
+        assert sweeps.plot_sweep(_rows(True), "population", "P", "t", path, log_y) is None
         assert path.stat().st_size > 5000
