@@ -149,7 +149,7 @@ def test_joint_pd_hold_alone_lets_cassie_fall():
 def test_nominal_gait_keeps_cassie_up_and_stepping_in_mjx(env, jit_env):
     """The hand-set nominal parameters (action 0.5 = mid-range) step in place for 2 s."""
     _, step = jit_env
-    reset = jax.jit(lambda k: env.reset_with_model(env.mjx_model, k, jnp.zeros(2)))
+    reset = jax.jit(lambda k: env.reset_with_command(k, jnp.zeros(2)))
     state = reset(jax.random.PRNGKey(0))
     action = jnp.full(45, 0.5)
     np.testing.assert_allclose(

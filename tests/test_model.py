@@ -31,6 +31,14 @@ def test_models_load_with_expected_structure(variant):
     for name, qadr, vadr in zip(c.MOTOR_JOINTS, c.MOTOR_QPOS_IDX, c.MOTOR_QVEL_IDX, strict=True):
         j = names.index(name)
         assert model.jnt_qposadr[j] == qadr and model.jnt_dofadr[j] == vadr, name
+    springs = [f"{leg}-{j}" for leg in c.LEGS for j in ("shin", "heel-spring")]
+    np.testing.assert_array_equal(
+        [model.jnt_qposadr[names.index(n)] for n in springs], c.SPRING_QPOS_IDX
+    )
+    assert all(model.jnt_stiffness[names.index(n)] > 0 for n in springs)
+    ball = int(np.flatnonzero(model.jnt_type == mujoco.mjtJoint.mjJNT_BALL)[0])
+    assert model.jnt_qposadr[ball] == c.PELVIS_QUAT_QPOS.start
+    assert model.jnt_dofadr[ball] == c.PELVIS_ANGVEL_QVEL.start
     np.testing.assert_allclose(model.actuator_gear[:, 0], c.MOTOR_GEAR)
     np.testing.assert_allclose(model.actuator_ctrlrange[:, 1], c.MOTOR_CTRL_LIMIT)
     for leg, i in (("left", 0), ("right", 5)):

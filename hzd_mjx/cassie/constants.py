@@ -34,13 +34,8 @@ MOTOR_QPOS_IDX = np.array([7, 8, 9, 14, 20, 21, 22, 23, 28, 34])
 MOTOR_QVEL_IDX = np.array([6, 7, 8, 12, 18, 19, 20, 21, 25, 31])
 #: Passive spring joints: shin (knee spring) and heel spring, left then right.
 SPRING_QPOS_IDX = np.array([15, 17, 29, 31])
-SPRING_QVEL_IDX = np.array([13, 15, 26, 28])
-#: Tarsus joints (driven through the achilles rod), left then right.
-TARSUS_QPOS_IDX = np.array([16, 30])
 
-PELVIS_POS_QPOS = slice(0, 3)
 PELVIS_QUAT_QPOS = slice(3, 7)
-PELVIS_LINVEL_QVEL = slice(0, 3)
 PELVIS_ANGVEL_QVEL = slice(3, 6)
 
 #: Motor gear ratios and motor-side control limits from the reference MJCF.
@@ -69,10 +64,8 @@ MIRROR_SIGN = np.array([-1.0, -1.0, 1.0, 1.0, 1.0])
 FOOT_SITES = ("left-foot-pt", "right-foot-pt")
 #: Toe and heel sites (ends of the foot capsule axis): left toe, left heel, right toe, right heel.
 SOLE_SITES = ("left-toe", "left-heel", "right-toe", "right-heel")
-FOOT_BODIES = ("left-foot", "right-foot")
 #: Names of the foot collision geoms (kept in the MJX model).
 FOOT_GEOMS = ("left-foot-collision", "right-foot-collision")
-IMU_SITE = "imu"
 PELVIS_BODY = "cassie-pelvis"
 
 #: Name of the standing keyframe used for resets.

@@ -108,11 +108,6 @@ class CassieWalk(Env):
             sorted(cfg.command.resample_times_s) or [1e9], jnp.float32
         )
 
-    # Names that evaluation and the benchmarks read before the public ones existed.
-    _sole_ids = property(lambda self: self.sole_site_ids)
-    _pelvis_id = property(lambda self: self.pelvis_body_id)
-    _gear = property(lambda self: self.motor_gear)
-
     # ----------------------------------------------------------------- Brax API
     @property
     def sys(self) -> mjx.Model:

@@ -1,10 +1,10 @@
-"""Load the Cassie MJCF from `assets/cassie/` as a MuJoCo model and as an MJX model."""
+"""Load and check the Cassie MJCF from `assets/cassie/` as a MuJoCo model (`mjx.put_model`
+makes the MJX model from it)."""
 
 from pathlib import Path
 
 import mujoco
 import numpy as np
-from mujoco import mjx
 
 from hzd_mjx.cassie import constants as c
 
@@ -83,9 +83,3 @@ def _check_model(model: mujoco.MjModel, path, fixed_base: bool) -> None:
 def home_qpos(model: mujoco.MjModel) -> np.ndarray:
     """qpos [nq] of the `home` standing keyframe (feet on the floor, loops closed)."""
     return model.key(c.HOME_KEYFRAME).qpos.copy()
-
-
-def load_mjx_model(variant: str = "mjx", **kwargs) -> tuple[mujoco.MjModel, mjx.Model]:
-    """(MuJoCo model, MJX model on the default JAX device)."""
-    mj_model = load_mj_model(variant, **kwargs)
-    return mj_model, mjx.put_model(mj_model)

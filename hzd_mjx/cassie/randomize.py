@@ -4,7 +4,7 @@
     sys = randomize(env.sys, key)                       # one draw, usable inside vmap
     sys_v, in_axes = brax_randomization_fn(env.sys, jax.random.split(key, batch))
 
-Ranges (defaults after osudrl apex and MuJoCo Playground's Cassie/Berkeley-humanoid tasks):
+Ranges (defaults after osudrl apex and MuJoCo Playground):
 foot friction U(0.5, 1.2); every link mass ×U(0.9, 1.1); joint damping ×U(0.8, 1.2); shin
 and heel spring stiffness ×U(0.9, 1.1). Inertias scale with their link's mass. ``enabled``
 tells a trainer whether to randomise; the functions here randomise whenever called.

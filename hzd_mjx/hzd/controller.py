@@ -182,9 +182,6 @@ def nominal_params(bezier_degree: int = 3) -> HZDParams:
     )
 
 
-_SIGN = np.concatenate([np.ones(5), c.MIRROR_SIGN]).astype(np.float32)
-
-
 def roles_from_legs(q_legs: jax.Array, stance: jax.Array) -> jax.Array:
     """Actual joints [10] (left, right leg) -> roles [stance 5, swing 5], left convention."""
     left, right = q_legs[:5], q_legs[5:] * c.MIRROR_SIGN
