@@ -9,6 +9,7 @@ from __future__ import annotations
 import jax
 import numpy as np
 
+from hzd_mjx.cassie.tracking import steady_state_tracking_error
 from hzd_mjx.hzd.controller import roles_from_legs
 
 
@@ -26,20 +27,22 @@ def step_averages(rec: dict, dt: float, t_from: float) -> np.ndarray:
 
 def tracking_errors(rec_b: dict, commands: np.ndarray, dt: float, t_from: float) -> list[dict]:
     """One row per episode of a batch of constant-command episodes (commands [B, T, 2]):
-    ``abs_error_mps`` [2] = mean |step average - command| per axis over the steady window,
-    ``mean_velocity_error_mps`` [2] = |mean of the step averages - command| (drift only,
-    the step-to-step sway averages out); both inf after a fall or with no step measured."""
+    ``abs_error_mps`` [2] = mean |step average - command| per axis over the steady window
+    (the training's `steady_state_tracking_error`), ``mean_velocity_error_mps`` [2] =
+    |mean of the step averages - command| (drift only, the step-to-step sway averages
+    out); both inf after a fall or with no step measured."""
     rows = []
     for i in range(commands.shape[0]):
         rec = {k: v[i] for k, v in rec_b.items()}
         cmd = commands[i, 0]
         down = bool(rec["fallen"][-1])
         avg = step_averages(rec, dt, t_from)
+        err_sum = np.sum(np.abs(avg - cmd[None]), axis=0)
+        err = np.asarray(steady_state_tracking_error(err_sum, np.float32(len(avg)), down))
+        err = err.tolist()
         if down or len(avg) == 0:
-            err = [float("inf"), float("inf")]
             mean_err = [float("inf"), float("inf")]
         else:
-            err = np.mean(np.abs(avg - cmd[None]), axis=0).tolist()
             mean_err = np.abs(np.mean(avg, axis=0) - cmd).tolist()
         rows.append(
             {

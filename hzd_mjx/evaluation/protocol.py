@@ -8,7 +8,7 @@
    plus one episode through a schedule of changing commands, plotted.
 2. limit cycle (Fig. 4): the tracking episode at vx = `limit_cycle_vx`; phase portraits
    q vs q̇ of hip roll, hip pitch and knee over the steady window, its convergence and
-   left/right symmetry (`metrics.limit_cycle_metrics`).
+   left/right symmetry (`limit_cycle_metrics`).
 3. push robustness (Fig. 5): walk at vx = `push_walk_vx`, a constant horizontal force at
    the pelvis for `push_duration_s` from `push_start_s`, then walk to `push_episode_s`; a
    push is survived if the robot does not fall. The magnitude is swept forward, backward
@@ -25,8 +25,13 @@ from pathlib import Path
 
 import numpy as np
 
-from hzd_mjx.evaluation import metrics
 from hzd_mjx.evaluation.engines import EvalPolicy, MJXEngine, make_engine
+from hzd_mjx.evaluation.metrics import (
+    largest_survived,
+    limit_cycle_metrics,
+    tracking_errors,
+    tracking_summary,
+)
 from hzd_mjx.evaluation.plots import plot_limit_cycle, plot_push, plot_tracking
 
 #: Push directions in the heading frame (unit vectors in x, y).
@@ -100,12 +105,12 @@ def run_tracking(sim, proto: Protocol, dt: float) -> tuple[list, dict, list[dict
 
     `sim(commands [B, T, 2], forces [B, T, 3]) -> records` is an engine's batch runner.
     Returns (grid commands [(vx, vy)] in m/s, vx outer and vy inner; the records; their
-    `metrics.tracking_errors` rows, in the same order).
+    `tracking_errors` rows, in the same order).
     """
     cmds = [(vx, vy) for vx in proto.tracking_vx for vy in proto.tracking_vy]
     commands = np.stack([constant_command(cm, proto.tracking_seconds, dt) for cm in cmds])
     rec = sim(commands, _no_force(commands))
-    return cmds, rec, metrics.tracking_errors(rec, commands, dt, proto.steady_state_from_s)
+    return cmds, rec, tracking_errors(rec, commands, dt, proto.steady_state_from_s)
 
 
 def run_schedule(sim, proto: Protocol, dt: float) -> tuple[np.ndarray, dict]:
@@ -142,7 +147,7 @@ def run_pushes(engine, proto: Protocol, dt: float) -> tuple[dict, np.ndarray, di
         rec = engine.batch(np.stack([walk] * len(forces) + [resp_cmd]), np.stack(forces + [resp_f]))
         fell = rec["fallen"][:-1, -1].reshape(len(PUSH_DIRECTIONS), len(mags))
         pushes = {
-            name: metrics.largest_survived(mags, f.tolist())
+            name: largest_survived(mags, f.tolist())
             for name, f in zip(PUSH_DIRECTIONS, fell, strict=True)
         }
         return pushes, resp_f, {k: v[-1] for k, v in rec.items()}
@@ -154,7 +159,7 @@ def run_pushes(engine, proto: Protocol, dt: float) -> tuple[dict, np.ndarray, di
             fell.append(bool(rec["fallen"][0, -1]))
             if fell[-1]:
                 break
-        pushes[name] = metrics.largest_survived(mags, fell)
+        pushes[name] = largest_survived(mags, fell)
     rec = engine.batch(resp_cmd[None], resp_f[None])
     return pushes, resp_f, {k: v[0] for k, v in rec.items()}
 
@@ -167,7 +172,7 @@ def evaluate_engine(engine: str, policy: EvalPolicy, proto: Protocol, out_dir: P
     t0 = time.perf_counter()
 
     cmds, rec, rows = run_tracking(eng.batch, proto, dt)
-    result = metrics.tracking_summary(rows)
+    result = tracking_summary(rows)
     log(
         f"[{engine}] tracking: {result['falls']} falls in {len(rows)} episodes, "
         f"worst error {result['tracking_abs_error_max_mps']:.3f} m/s (of the mean velocity "
@@ -181,7 +186,7 @@ def evaluate_engine(engine: str, policy: EvalPolicy, proto: Protocol, out_dir: P
     plot_tracking(t, sched, rec_s["velocity_filtered"], out_dir / f"tracking_{engine}.png", title)
 
     rec_lc = limit_cycle_episode(eng.batch, proto, dt, cmds, rec)
-    result.update(metrics.limit_cycle_metrics(rec_lc, dt, proto.steady_state_from_s))
+    result.update(limit_cycle_metrics(rec_lc, dt, proto.steady_state_from_s))
     title = f"limit cycle at vx = {proto.limit_cycle_vx} m/s ({engine})"
     path = out_dir / f"limit_cycle_{engine}.png"
     plot_limit_cycle(rec_lc, dt, proto.steady_state_from_s, path, title)
