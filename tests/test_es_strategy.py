@@ -158,3 +158,35 @@ def test_strategy_protocol_and_state_is_pytree():
     # jit with the strategy as a static closure, state as a pytree argument
     pop, _ = jax.jit(lambda k, s: es.ask(k, s))(jax.random.PRNGKey(1), state)
     assert pop.shape == (64, 4)
+
+
+def test_ask_and_tell_over_an_axis_match_the_whole_population():
+    """Split over 4 'devices' (a named vmap axis), ask gives each its own pairs and tell's
+    psum gives every device the one-device update."""
+    es = OpenES(ESConfig(population_size=16, sigma=0.1, learning_rate=0.05, weight_decay=0.01))
+    state = es.init(jax.random.PRNGKey(0), jnp.linspace(-1.0, 1.0, DIM))
+    center = jax.random.normal(jax.random.PRNGKey(5), (DIM,))
+    key = jax.random.PRNGKey(9)
+    pop, noise = es.ask(key, state)
+    whole, _ = es.tell(state, noise, -jnp.sum((pop - center) ** 2, axis=1))
+
+    def device(_):
+        members, own_noise = es.ask(key, state, "pop")  # [2K, D], [K, D]
+        fitness = -jnp.sum((members - center) ** 2, axis=1)
+        k = own_noise.shape[0]
+        gathered = jnp.concatenate(
+            [jax.lax.all_gather(fitness[:k], "pop", tiled=True),
+             jax.lax.all_gather(fitness[k:], "pop", tiled=True)]
+        )  # fmt: skip
+        new, _ = es.tell(state, own_noise, gathered, "pop")
+        return members, es.own_pairs("pop"), new.mean
+
+    members, pairs, means = jax.vmap(device, axis_name="pop", axis_size=4)(jnp.arange(4))
+    np.testing.assert_array_equal(pairs, np.arange(8).reshape(4, 2))
+    np.testing.assert_array_equal(members[1], pop[np.array([2, 3, 10, 11])])
+    for d in range(4):
+        np.testing.assert_array_equal(means[d], means[0])
+    np.testing.assert_allclose(means[0], whole.mean, rtol=0, atol=1e-6)
+    assert not np.allclose(whole.mean, state.mean)
+    with pytest.raises(ValueError, match="8 antithetic pairs do not split over 3"):
+        jax.vmap(lambda _: es.ask(key, state, "pop"), axis_name="pop", axis_size=3)(jnp.arange(3))
