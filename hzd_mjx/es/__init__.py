@@ -1,4 +1,12 @@
-"""Evolution-Strategies optimisers (ask/tell interface)."""
+"""Evolution Strategies for any Brax `Env` (nothing here knows Cassie).
+
+- `strategy`: OpenAI-ES ask/tell on a flat vector (antithetic pairs, centred ranks), split
+  over a mesh axis by ``axis_name``;
+- `rollout`: one done-masked policy episode, summarised (sums, last values, windows);
+- `distributed`: the device mesh, replication, multi-host initialisation;
+- `generation`: one generation over the mesh (ask -> rollouts -> gather -> tell);
+- `train`: the `train` config section, `make_trainer` -> `ESTrainer`, a file-less `train`.
+"""
 
 from hzd_mjx.es.strategy import (
     ESConfig,
