@@ -38,7 +38,6 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-
 AXIS = "pop"
 
 ENV_COORDINATOR = "HZD_MJX_COORDINATOR"

@@ -307,9 +307,7 @@ class OpenES:
         k = h // n
         return jax.lax.axis_index(axis_name) * k + jnp.arange(k)
 
-    def ask(
-        self, key: Array, state: ESState, axis_name: str | None = None
-    ) -> tuple[Array, Array]:
+    def ask(self, key: Array, state: ESState, axis_name: str | None = None) -> tuple[Array, Array]:
         """Samples an antithetic population.
 
         Args:
