@@ -17,6 +17,7 @@ function drives MJX, C MuJoCo (sim-to-sim) or a real robot's loop.
 """
 
 from collections.abc import Callable
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -71,6 +72,17 @@ class WalkingState:
         return self.latch.params
 
 
+class WalkingController(NamedTuple):
+    """Policy + controller as a pair of pure functions; unpacks as ``init_fn, step_fn``.
+
+    init(obs: HZDObservation, stance=0) -> WalkingState
+    step(policy_params [P], state, obs) -> (torque [10] N·m, WalkingState)
+    """
+
+    init: Callable[..., WalkingState]
+    step: Callable[..., tuple[jax.Array, WalkingState]]
+
+
 def make_walking_controller(
     *,
     dt_s: float,
@@ -82,8 +94,8 @@ def make_walking_controller(
     normalizer: pol.ObservationNormalizer | None = None,
     mirror_observation: bool = True,
 ):
-    """Build ``(init_fn, step_fn)``; defaults match `CassieWalk`'s default config
-    (`mirror_observation`: the env's ``policy.mirror_observation``, see
+    """Build the :class:`WalkingController` ``(init, step)``; defaults match `CassieWalk`'s
+    default config (`mirror_observation`: the env's ``policy.mirror_observation``, see
     `policy.policy_observation`).
 
     step_fn(policy_params [5069], state, obs) -> (torque [10] N·m, state)
@@ -116,4 +128,4 @@ def make_walking_controller(
         torque, hstate = ctrl_step(latch.params, state.hzd, obs)
         return torque, WalkingState(hstate, latch_rearm(latch, hstate.switched), state.substep + 1)
 
-    return init_fn, step_fn
+    return WalkingController(init=init_fn, step=step_fn)

@@ -99,10 +99,10 @@ def test_desired_joints_start_at_measured_joints():
     )
     for stance in (0, 1):
         state = INIT(obs, stance=stance)
-        q_target, _ = STEP.desired_joints(params, state, obs)
+        q_target, _ = hzd.desired_joints(params, state, obs, hzd.default_config())
         np.testing.assert_allclose(np.asarray(q_target), np.asarray(obs.joint_pos), atol=1e-5)
         late = state.replace(phase=jnp.float32(0.8))
-        q_late, _ = STEP.desired_joints(params, late, obs)
+        q_late, _ = hzd.desired_joints(params, late, obs, hzd.default_config())
         expected = hzd.legs_from_roles(bezier(params.alpha, 0.8), stance)
         lo, hi = hzd._joint_limits()
         np.testing.assert_allclose(

@@ -118,9 +118,6 @@ class CassieWalk(Env):
     def sys(self, model: mjx.Model) -> None:
         self._sys = model
 
-    # The former name of `sys`.
-    mjx_model = sys
-
     @property
     def config(self) -> ml_collections.ConfigDict:
         return self._config

@@ -26,6 +26,7 @@ Everything jits, vmaps and is differentiable where the maths is (switching is no
 """
 
 from collections.abc import Callable
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -131,16 +132,12 @@ def default_config() -> ml_collections.ConfigDict:
     return cfg
 
 
-#: Nominal gait, [10, 4] (rad, left convention, Bézier degree 3), with the gains below.
-#: Found in two stages of (1+1) random search in C MuJoCo on the training model: first 12
-#: gait numbers (stance pose, swing knee/hip lift with the knee lift capped at 0.9 rad,
-#: swing roll, gains) scoring 10 s of stepping in place with little drift and real foot
-#: clearance; then 8 numbers (gains, stance pitch, swing end pitch/roll, knee lift) with the
-#: Raibert neutral-point term on (``neutral_point_time_s`` = 0.1 s), scoring survival and
-#: tracking over 6 s at commands (0, 0), (0.5, 0), (-0.3, 0), (0.2, 0.2), (1.0, 0) m/s.
-#: Coefficients are clipped into the joint ranges. The stance leg holds a crouch; the swing
-#: leg lifts the knee high (hip pitch at its 1.396 rad limit mid-swing). It survives all five
-#: commands but tracks them loosely (errors 0.2-0.7 m/s): training does the rest.
+#: Nominal gait, [10, 4] (rad, left convention, Bézier degree 3), with the gains below: the
+#: starting point of training and the gait a zero network (all outputs 0.5) walks. The
+#: stance leg holds a crouch; the swing leg lifts the knee high (hip pitch at its 1.396 rad
+#: limit mid-swing); coefficients are clipped into the joint ranges. In C MuJoCo on the
+#: training model it survives 6 s at each of (0, 0), (0.5, 0), (-0.3, 0), (0.2, 0.2) and
+#: (1.0, 0) m/s but tracks them loosely (errors 0.2-0.7 m/s): training does the rest.
 NOMINAL_ALPHA = np.array(
     [
         [-0.011, -0.011, -0.011, -0.011],
@@ -239,14 +236,70 @@ def _joint_limits() -> tuple[np.ndarray, np.ndarray]:
     return both[:, 0].astype(np.float32), both[:, 1].astype(np.float32)
 
 
+def desired_joints(
+    params: HZDParams, state: HZDState, obs: HZDObservation, config: ml_collections.ConfigDict
+) -> tuple[jax.Array, jax.Array]:
+    """(q_target [10] rad, qd_target [10] rad/s) for the actual joints at ``state.phase``:
+    the Bézier gait mirrored onto the legs by the stance, the continuity offset, and the
+    regulators (foot placement, heading hold and tilt compensation on the swing leg, torso
+    regulation on the stance leg); targets clipped into the joint ranges."""
+    cfg = config
+    period = float(cfg.step_duration_s)
+    blend_phase = float(cfg.blend_phase)
+    q_low, q_high = (jnp.asarray(x) for x in _joint_limits())
+    s = state.phase
+    b, db = bezier_and_derivative(params.alpha, s)
+    b0 = params.alpha[:, 0]
+    fade = 1.0 - reg.smoothstep(s / blend_phase)
+    # derivative of the fade wrt s: -6 x (1 - x) / blend_phase on x = s / blend_phase
+    x = jnp.clip(s / blend_phase, 0.0, 1.0)
+    dfade = -6.0 * x * (1.0 - x) / blend_phase
+    gap = state.q_start - b0
+    q_roles = b + gap * fade
+    qd_roles = (db + gap * dfade) / period
+    q_legs = legs_from_roles(q_roles, state.stance)
+    qd_legs = legs_from_roles(qd_roles, state.stance)
+
+    roll, pitch, yaw = obs.rpy[0], obs.rpy[1], obs.rpy[2]
+    torso = reg.torso_regulation(
+        params.kt, roll, pitch, obs.rpy_rate[0], obs.rpy_rate[1], cfg.torso_rate_gain_s
+    )
+    ramp = reg.smoothstep(s)
+    swing_delta = reg.foot_placement(
+        params.kfp,
+        state.velocity_filtered - obs.command,
+        ramp,
+        state.velocity_filtered,
+        cfg.neutral_point_time_s,
+    )
+    swing_delta = swing_delta + ramp * (
+        reg.heading_hold(yaw, cfg.heading_limit_rad)
+        + cfg.swing_tilt_compensation * reg.swing_tilt_compensation(roll, pitch)
+    )
+    is_left = state.stance == LEFT
+    delta = jnp.concatenate(
+        [jnp.where(is_left, torso, swing_delta), jnp.where(is_left, swing_delta, torso)]
+    )
+    q_target = jnp.clip(q_legs + delta, q_low, q_high)
+    return q_target, qd_legs
+
+
+class HZDController(NamedTuple):
+    """The controller as a pair of pure functions (the pattern of optax's transformations).
+
+    init(obs: HZDObservation, stance=0) -> HZDState
+    step(params: HZDParams, state: HZDState, obs: HZDObservation) -> (torque [10] N·m, HZDState)
+    """
+
+    init: Callable[..., HZDState]
+    step: Callable[..., tuple[jax.Array, HZDState]]
+
+
 def make_hzd_controller(
     config: ml_collections.ConfigDict | None = None,
-) -> tuple[Callable[..., HZDState], Callable[..., tuple[jax.Array, HZDState]]]:
-    """Build ``(init_fn, step_fn)`` for the settings in ``config`` (see :func:`default_config`).
-
-    init_fn(obs: HZDObservation, stance=0) -> HZDState
-    step_fn(params: HZDParams, state: HZDState, obs: HZDObservation) -> (torque [10] N·m, HZDState)
-    """
+) -> HZDController:
+    """Build the :class:`HZDController` ``(init, step)`` for the settings in ``config`` (see
+    :func:`default_config`); unpacks as ``init_fn, step_fn``."""
     cfg = default_config() if config is None else config
     dt = float(cfg.dt_s)
     period = float(cfg.step_duration_s)
@@ -260,11 +313,9 @@ def make_hzd_controller(
         raise ValueError("kp and kd must each have 5 entries (hip roll, yaw, pitch, knee, foot)")
     kp_both = jnp.asarray(np.concatenate([kp_leg, kp_leg]))
     kd_both = jnp.asarray(np.concatenate([kd_leg, kd_leg]))
-    q_low, q_high = (jnp.asarray(x) for x in _joint_limits())
     torque_limit = jnp.asarray(c.JOINT_TORQUE_LIMIT_NM, jnp.float32)
     filter_alpha = dt / (float(cfg.velocity_filter_s) + dt)
     min_phase = float(cfg.min_switch_phase)
-    blend_phase = float(cfg.blend_phase)
     td_height = float(cfg.touchdown_height_m)
     lift_height = float(cfg.lift_height_m)
 
@@ -317,47 +368,9 @@ def make_hzd_controller(
             swing_lifted=lifted & ~switch,
         )
 
-    def desired_joints(params: HZDParams, state: HZDState, obs: HZDObservation):
-        """(q_target [10], qd_target [10]) for the actual joints, regulators included."""
-        s = state.phase
-        b, db = bezier_and_derivative(params.alpha, s)
-        b0 = params.alpha[:, 0]
-        fade = 1.0 - reg.smoothstep(s / blend_phase)
-        # derivative of the fade wrt s: -6 x (1 - x) / blend_phase on x = s / blend_phase
-        x = jnp.clip(s / blend_phase, 0.0, 1.0)
-        dfade = -6.0 * x * (1.0 - x) / blend_phase
-        gap = state.q_start - b0
-        q_roles = b + gap * fade
-        qd_roles = (db + gap * dfade) / period
-        q_legs = legs_from_roles(q_roles, state.stance)
-        qd_legs = legs_from_roles(qd_roles, state.stance)
-
-        roll, pitch, yaw = obs.rpy[0], obs.rpy[1], obs.rpy[2]
-        torso = reg.torso_regulation(
-            params.kt, roll, pitch, obs.rpy_rate[0], obs.rpy_rate[1], cfg.torso_rate_gain_s
-        )
-        ramp = reg.smoothstep(s)
-        swing_delta = reg.foot_placement(
-            params.kfp,
-            state.velocity_filtered - obs.command,
-            ramp,
-            state.velocity_filtered,
-            cfg.neutral_point_time_s,
-        )
-        swing_delta = swing_delta + ramp * (
-            reg.heading_hold(yaw, cfg.heading_limit_rad)
-            + cfg.swing_tilt_compensation * reg.swing_tilt_compensation(roll, pitch)
-        )
-        is_left = state.stance == LEFT
-        delta = jnp.concatenate(
-            [jnp.where(is_left, torso, swing_delta), jnp.where(is_left, swing_delta, torso)]
-        )
-        q_target = jnp.clip(q_legs + delta, q_low, q_high)
-        return q_target, qd_legs
-
     def step_fn(params: HZDParams, state: HZDState, obs: HZDObservation):
         state = _advance(state, obs)
-        q_target, qd_target = desired_joints(params, state, obs)
+        q_target, qd_target = desired_joints(params, state, obs, cfg)
         is_left = state.stance == LEFT
         foot_scale = jnp.ones(10).at[4].set(jnp.where(is_left, cfg.stance_foot_kp_scale, 1.0))
         foot_scale = foot_scale.at[9].set(jnp.where(is_left, 1.0, cfg.stance_foot_kp_scale))
@@ -368,5 +381,4 @@ def make_hzd_controller(
         )
         return torque, state
 
-    step_fn.desired_joints = desired_joints  # exposed for plotting and tests
-    return init_fn, step_fn
+    return HZDController(init=init_fn, step=step_fn)
