@@ -13,7 +13,7 @@ import pytest
 from jax.flatten_util import ravel_pytree
 
 from hzd_mjx.es import train as es_train
-from hzd_mjx.es.rollout import make_rollout_fn
+from hzd_mjx.es.rollout import make_rollout_fn, with_sys
 
 EPISODE_TICKS = 30
 
@@ -106,3 +106,14 @@ def test_randomization_fn_changes_the_episode_model(env):
         assert float(out.episode_return) == lengths[name]
     assert lengths["heavy"] < lengths["nominal"]
     assert env.sys.gravity[2] == pytest.approx(-9.81)  # the shared env is left untouched
+
+
+def test_with_sys_swaps_the_model_through_wrappers_and_copies(env):
+    from brax.envs.wrappers.training import EpisodeWrapper
+
+    heavy = env.sys.replace(gravity=env.sys.gravity * 2.0)
+    wrapped = EpisodeWrapper(env, 10, 1)
+    swapped = with_sys(wrapped, heavy)
+    assert swapped.env.sys is heavy and swapped.unwrapped.sys is heavy
+    assert wrapped.env.sys is env.sys and swapped is not wrapped  # the original untouched
+    assert with_sys(env, heavy).sys is heavy and env.sys is not heavy
