@@ -1,20 +1,24 @@
-"""The evaluation protocol: the paper's three results, run on one engine.
+"""The evaluation protocol: the paper's three results, run on one engine (defaults of
+`Protocol`; `QUICK` is a short one for smoke tests).
 
-1. speed tracking (paper Fig. 3): one episode per constant command on a grid over
+1. speed tracking (paper Fig. 3): one 20 s episode per constant command on a grid over
    vx ∈ [-0.5, 1.0], vy ∈ [-0.3, 0.3] m/s; the error of a command is the mean absolute
-   difference between the step-averaged pelvis velocity and the command over the steady
-   window, per axis (`tracking_abs_error_max_mps`, the acceptance measure); beside it the
-   error of the mean velocity over that window (`tracking_mean_velocity_error_max_mps`);
-   plus one episode through a schedule of changing commands, plotted.
-2. limit cycle (Fig. 4): the tracking episode at vx = `limit_cycle_vx`; phase portraits
-   q vs q̇ of hip roll, hip pitch and knee over the steady window, its convergence and
-   left/right symmetry (`limit_cycle_metrics`).
-3. push robustness (Fig. 5): walk at vx = `push_walk_vx`, a constant horizontal force at
-   the pelvis for `push_duration_s` from `push_start_s`, then walk to `push_episode_s`; a
-   push is survived if the robot does not fall. The magnitude is swept forward, backward
-   and sideways (+y); the result is the largest magnitude survived below the first
-   failure. The velocity response to a `response_force_N` backward push at `response_vx`
-   is plotted.
+   difference between the step-averaged pelvis velocity (the mean over each walking step,
+   which removes the natural within-step sway) and the command over the last 10 s, per
+   axis (`tracking_abs_error_max_mps`, the acceptance measure); beside it the error of the
+   mean velocity over those 10 s (`tracking_mean_velocity_error_max_mps`: drift only, the
+   step-to-step sway averages out); plus one episode through a schedule of changing
+   commands, plotted.
+2. limit cycle (Fig. 4): the tracking episode at vx = 0.5 m/s; phase portraits q vs q̇ of
+   the left and right hip roll, hip pitch and knee over the last 10 s. Convergence: RMS
+   spread of the joint state at successive left-stance starts; symmetry: mean
+   |left-stance step − mirrored right-stance step| of the joint trajectories resampled on
+   the phase (rad).
+3. push robustness (Fig. 5): walk at vx = 0.5 m/s, a constant horizontal force at the
+   pelvis for 0.5 s starting at t = 4 s, then walk to t = 10 s; a push is survived if the
+   robot does not fall. The magnitude is swept in 5 N steps forward, backward and
+   sideways (+y); the result is the largest magnitude survived below the first failure.
+   The velocity response to a 25 N backward push at vx = 0.8 m/s is plotted.
 """
 
 from __future__ import annotations
