@@ -39,6 +39,7 @@ def test_reset_and_step_compile_once_and_stay_finite(env, jit_env):
     assert state.obs.shape == (12,)
     states = _rollout(step, state, 5)
     assert step._cache_size() == 1  # feeding the step its own output does not retrace
+    assert set(state.metrics) == set(states[-1].metrics) == set(env_lib.METRICS)
     for s in states:
         assert np.all(np.isfinite(np.asarray(s.obs)))
         assert np.isfinite(float(s.reward))

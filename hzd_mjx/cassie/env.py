@@ -41,7 +41,17 @@ from hzd_mjx.cassie.model import load_mj_model
 from hzd_mjx.cassie.rewards import REWARD_TERMS
 from hzd_mjx.hzd import controller as hzd
 
-__all__ = ["REWARD_TERMS", "CassieWalk", "apply_overrides", "default_config", "make_env"]
+__all__ = ["METRICS", "REWARD_TERMS", "CassieWalk", "apply_overrides", "default_config", "make_env"]
+
+#: The per-tick `state.metrics` (see the module docstring), zero at reset.
+METRICS = (
+    *(f"reward/{k}" for k in REWARD_TERMS),
+    "num_steps",
+    "velocity_error_mps",
+    "step_ended",
+    "step_abs_error_vx_mps",
+    "step_abs_error_vy_mps",
+)
 
 
 def default_config() -> ml_collections.ConfigDict:
@@ -185,13 +195,12 @@ class CassieWalk(Env):
         }
         obs = self._observation(hobs, ctrl_state)
         zero = jnp.zeros((), jnp.float32)
-        metrics = {f"reward/{k}": zero for k in REWARD_TERMS}
-        for name in ("num_steps", "velocity_error_mps", "step_ended"):
-            metrics[name] = zero
-        metrics.update(step_abs_error_vx_mps=zero, step_abs_error_vy_mps=zero)
+        metrics = {name: zero for name in METRICS}
         return State(data, obs, zero, zero, metrics, info)
 
     def step_with_model(self, model: mjx.Model, state: State, action: jax.Array) -> State:
+        """One control tick of ``model``: latch the action if a step just began, simulate,
+        then reward, termination and the per-tick metrics (`METRICS`)."""
         info = state.info
         latch = wc.latch_take(info["latch"], self.params_from_action(action))
         cmd = self._maybe_resample_command(info)
