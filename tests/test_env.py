@@ -12,6 +12,7 @@ import pytest
 from hzd_mjx import policy as pol
 from hzd_mjx.cassie import env as env_lib
 from hzd_mjx.cassie import randomize
+from hzd_mjx.runs.overrides import apply_overrides
 
 MID_ACTION = jnp.full(45, 0.5)
 
@@ -215,10 +216,10 @@ def test_randomization_fn_is_one_draw_of_the_config_ranges(env):
 def test_randomize_section_is_env_config():
     cfg = env_lib.default_config()
     assert cfg.randomize.enabled is False
-    env_lib.apply_overrides(cfg, {"randomize.enabled": True, "randomize.mass_scale_range": (1, 2)})
+    apply_overrides(cfg, {"randomize.enabled": True, "randomize.mass_scale_range": (1, 2)})
     env_lib.validate_config(cfg)
     with pytest.raises(ValueError, match="randomize.friction_range must satisfy 0 <= low <= high"):
-        env_lib.apply_overrides(cfg, {"randomize.friction_range": (1.0, 0.5)})
+        apply_overrides(cfg, {"randomize.friction_range": (1.0, 0.5)})
         env_lib.validate_config(cfg)
     cfg.randomize.friction_range = (0.5, 1.2)
     with pytest.raises(ValueError, match="randomize.damping_scale_range must be two numbers"):
@@ -229,4 +230,4 @@ def test_randomize_section_is_env_config():
     with pytest.raises(ValueError, match="randomize.enabled must be true or false"):
         randomize.validate_config(untyped)
     with pytest.raises(KeyError, match="unknown config key 'randomize.frictoin_range'"):
-        env_lib.apply_overrides(cfg, {"randomize.frictoin_range": (0, 1)})
+        apply_overrides(cfg, {"randomize.frictoin_range": (0, 1)})

@@ -40,8 +40,9 @@ from hzd_mjx.cassie import randomize as randomize_lib
 from hzd_mjx.cassie.model import load_mj_model
 from hzd_mjx.cassie.rewards import REWARD_TERMS
 from hzd_mjx.hzd import controller as hzd
+from hzd_mjx.runs.overrides import apply_overrides
 
-__all__ = ["METRICS", "REWARD_TERMS", "CassieWalk", "apply_overrides", "default_config", "make_env"]
+__all__ = ["METRICS", "REWARD_TERMS", "CassieWalk", "default_config", "make_env"]
 
 #: The per-tick `state.metrics` (see the module docstring), zero at reset.
 METRICS = (
@@ -306,24 +307,9 @@ class CassieWalk(Env):
 
 
 def make_env(overrides: dict | None = None) -> CassieWalk:
-    """A `CassieWalk` with `default_config()` updated from a flat {'a.b': value} dict."""
+    """A `CassieWalk` with `default_config()` updated from a flat {'a.b': value} dict (the
+    run config's override rules, `runs.overrides.apply_overrides`)."""
     cfg = default_config()
     if overrides:
         apply_overrides(cfg, overrides)
     return CassieWalk(cfg)
-
-
-def apply_overrides(cfg: ml_collections.ConfigDict, overrides: dict) -> None:
-    """Set dotted keys; an unknown key raises KeyError listing the valid ones nearby."""
-    for dotted, value in overrides.items():
-        node = cfg
-        parts = dotted.split(".")
-        for p in parts[:-1]:
-            if p not in node or not isinstance(node[p], ml_collections.ConfigDict):
-                raise KeyError(
-                    f"unknown config key {dotted!r}: no section {p!r}; valid: {sorted(node.keys())}"
-                )
-            node = node[p]
-        if parts[-1] not in node:
-            raise KeyError(f"unknown config key {dotted!r}; valid keys here: {sorted(node.keys())}")
-        node[parts[-1]] = value
