@@ -31,3 +31,22 @@ def test_compare_plot_linear_and_log(tmp_path):
         path = tmp_path / f"sweep-{log_y}.png"
         assert sweeps.plot_sweep(_rows(True), "population", "P", "t", path, log_y) is None
         assert path.stat().st_size > 5000
+
+
+def test_compare_tables_and_summary_from_a_payload():
+    """The compare report is drawn from its payload alone; skipped parts print as —."""
+    from benchmarks import compare
+
+    row = {**_rows(None)[0], "ratio_to_raw": 1.1, "peak_gpu_memory_is_this_measurement": False}
+    row |= {"raw_mjx_sim_s_per_s": 2.0, "hzd_mjx_sim_s_per_s": 2.2, "raw": {}, "ours": {}}
+
+    class _Env:
+        n_substeps = 10
+
+    payload = compare._main_payload(_Env(), row, 5069)
+    args = compare._parse_args(["--population", "256", "--skip-brax", "--skip-cpu"])
+    table = compare.main_table(payload)
+    assert table.count("\n") == 5 and "| — |" in table
+    line = compare._summary_line(payload, args)
+    assert "Brax ES skipped" in line and "C MuJoCo skipped" in line and "1.10 x raw" in line
+    assert "—" in sweeps.sweep_table([row], "population", "P").splitlines()[-1]

@@ -182,3 +182,22 @@ def test_shipped_experiment_inputs_load(tmp_path):
     assert bool(np.all(np.isfinite(np.asarray(inputs.policy.params))))
     assert inputs.policy.env.config.policy.mirror_observation
     assert inputs.provenance["stages"][-1]["params"] == str(tmp_path / "params.npz")
+
+
+def test_cli_writes_the_keys_of_a_shipped_evaluation(tmp_path, monkeypatch):
+    """evaluation.json holds the keys of a shipped one (a tiny protocol for --quick, the
+    full model only), the protocol it ran and no training time for a fabricated run."""
+    from hzd_mjx.evaluation import protocol
+
+    monkeypatch.setattr(protocol, "QUICK", TINY)
+    run = _run(tmp_path / "run")
+    assert ev.main([str(run), "--engines", "mujoco_full", "--quick"]) == 0
+    got = json.loads((run / "evaluation.json").read_text())
+    src = Path(__file__).resolve().parents[1] / "experiments" / "paper_h200_tracking_23min"
+    shipped = json.loads((src / "evaluation.json").read_text())
+    assert list(got["mujoco_full"]) == list(shipped["mujoco_full"])
+    assert list(got["mujoco_full"]["acceptance"]) == list(shipped["mujoco_full"]["acceptance"])
+    assert set(got) == set(shipped) - {"mjx", "video"}
+    assert got["protocol"]["tracking_seconds"] == TINY.tracking_seconds
+    assert got["train_wall_time_s"] is None and len(got["train_stages"]) == 1
+    assert (run / "tracking_mujoco_full.png").is_file()
