@@ -169,6 +169,16 @@ def make_rollout_fn(
     return rollout
 
 
+#: Episodes per chunk of a vmapped MJX batch on CPU (see the module docstring).
+CPU_CHUNK = 32
+
+
+def cpu_chunk_size(batch: int) -> int:
+    """Episodes per chunk for a batch of `batch` episodes on this backend: `CPU_CHUNK` on
+    CPU when the batch is larger, else 0 (one vmap)."""
+    return CPU_CHUNK if jax.default_backend() == "cpu" and batch > CPU_CHUNK else 0
+
+
 def chunked_vmap(fn: Callable, chunk_size: int, num: int) -> Callable:
     """`jax.vmap(fn)` over a leading axis of size `num`; with `chunk_size` (0 < chunk_size <
     num) a `lax.map` over chunks of that many (see the module docstring: CPU)."""

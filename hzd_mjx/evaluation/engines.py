@@ -28,14 +28,10 @@ from hzd_mjx.cassie import sensors
 from hzd_mjx.cassie.env import CassieWalk
 from hzd_mjx.cassie.model import load_mj_model
 from hzd_mjx.cassie.termination import fell
-from hzd_mjx.es.rollout import chunked_vmap
+from hzd_mjx.es.rollout import chunked_vmap, cpu_chunk_size
 from hzd_mjx.walking_controller import make_walking_controller
 
 ENGINES = ("mjx", "mujoco_full")
-
-#: On CPU a vmapped MJX step over more than 48 episodes can deadlock XLA's batched
-#: Cholesky (the story is in `hzd_mjx.es.rollout`): larger batches run in chunks of this many.
-CPU_CHUNK = 32
 
 
 class EvalPolicy:
@@ -84,11 +80,6 @@ def record(obs, hstate, height, fallen) -> dict:
         "height": height,
         "fallen": fallen,
     }
-
-
-def cpu_chunk_size(batch: int) -> int:
-    """Episodes per chunk for a batch of `batch` (0: one vmap), by `CPU_CHUNK` on CPU."""
-    return CPU_CHUNK if jax.default_backend() == "cpu" and batch > CPU_CHUNK else 0
 
 
 class MJXEngine:

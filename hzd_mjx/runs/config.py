@@ -19,6 +19,7 @@ import ml_collections
 
 from hzd_mjx.cassie import env as env_lib
 from hzd_mjx.es import train as es_train
+from hzd_mjx.es.rollout import cpu_chunk_size
 from hzd_mjx.runs.overrides import apply_overrides, flatten, parse_sets
 from hzd_mjx.runs.presets import PRESETS, RECIPES
 
@@ -100,10 +101,10 @@ def load_run_config(run_dir: str | Path) -> ml_collections.ConfigDict:
 
 def auto_chunk_size(cfg: ml_collections.ConfigDict) -> None:
     """On CPU, evaluate big populations in chunks of 32 (wide vmaps have hung XLA:CPU)."""
-    if int(cfg.train.chunk_size) == 0 and jax.default_backend() == "cpu":
-        n = int(cfg.train.population_size) * int(cfg.train.episodes_per_member)
-        if n > 32 and n % 32 == 0:
-            cfg.train.chunk_size = 32
+    n = int(cfg.train.population_size) * int(cfg.train.episodes_per_member)
+    chunk = cpu_chunk_size(n)
+    if int(cfg.train.chunk_size) == 0 and chunk and n % chunk == 0:
+        cfg.train.chunk_size = chunk
 
 
 def device_description() -> str:
