@@ -1,4 +1,4 @@
-"""Tests for hzd_mjx.checkpoint (host-side, tmp_path)."""
+"""Tests for hzd_mjx.runs.checkpoint (host-side, tmp_path)."""
 
 from pathlib import Path
 
@@ -8,14 +8,13 @@ import numpy as np
 import optax
 import pytest
 
-from hzd_mjx.checkpoint import (
+from hzd_mjx.runs.checkpoint import (
     CheckpointError,
     CheckpointManager,
-    config_diff,
-    config_fingerprint,
     load_params_portable,
     save_params_portable,
 )
+from hzd_mjx.runs.fingerprint import config_diff, config_fingerprint
 
 CONFIG = {"es": {"population_size": 64, "sigma": 0.05}, "env": {"name": "cassie", "dt": 0.002}}
 
@@ -265,3 +264,16 @@ def test_portable_npz_errors(tmp_path):
         load_params_portable(truncated)
     with pytest.raises(ValueError, match="1-D"):
         save_params_portable(tmp_path / "x.npz", np.zeros((2, 2)), {})
+    text = tmp_path / "params.txt"
+    text.write_text("0.1 0.2 0.3\n")
+    with pytest.raises(CheckpointError, match="not a zip archive") as err:
+        load_params_portable(text)
+    assert "allow_pickle" not in str(err.value)
+    nan = save_params_portable(tmp_path / "nan.npz", np.array([0.0, np.nan, 1.0]), {})
+    with pytest.raises(CheckpointError, match="1 of 3 parameters are not finite"):
+        load_params_portable(nan)
+
+
+def test_portable_npz_is_readable_by_others(tmp_path):
+    path = save_params_portable(tmp_path / "params.npz", np.zeros(3), {})
+    assert path.stat().st_mode & 0o777 == 0o644

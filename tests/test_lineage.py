@@ -6,9 +6,8 @@ import shutil
 import numpy as np
 import pytest
 
-from hzd_mjx import train as cli
-from hzd_mjx.checkpoint import CheckpointError, save_params_portable
-from hzd_mjx.lineage import params_provenance
+from hzd_mjx.runs.checkpoint import CheckpointError, save_params_portable
+from hzd_mjx.runs.lineage import add_pretraining, params_provenance
 
 
 def _fake_run(run_dir, generation, wall_s, samples, init_params="", device="gpu:X x1"):
@@ -43,7 +42,7 @@ def test_stages_add_up_through_snapshots_configs_and_summaries(tmp_path):
     # What train.run records in b's summary is used once the parent has moved away.
     summary = json.loads((b / "summary.json").read_text())
     summary["first_meets_tracking"] = {"walltime_s": 20.0, "env_steps": 200.0}
-    cli.add_pretraining(summary, params_provenance(snap))
+    add_pretraining(summary, params_provenance(snap))
     assert summary["total_train_wall_time_s"] == 180.0
     assert summary["first_meets_tracking"]["total_walltime_s"] == 170.0
     assert summary["first_meets_tracking"]["total_env_steps"] == 207.0
@@ -70,12 +69,22 @@ def test_params_older_than_the_summary_are_timed_from_metrics(tmp_path):
 def test_bad_parameter_file_is_named(tmp_path):
     bad = tmp_path / "params.npz"
     bad.write_text("not an archive")
-    with pytest.raises(CheckpointError, match="params.npz"):
+    with pytest.raises(CheckpointError, match="params.npz") as err:
         params_provenance(bad)
+    assert "not a zip archive" in str(err.value) and "allow_pickle" not in str(err.value)
+
+
+def test_a_looping_init_params_chain_is_an_error(tmp_path):
+    """Two runs fine-tuned from each other's parameters (a copied config.json, say)."""
+    a = _fake_run(tmp_path / "a", 2, 20.0, 200.0, init_params=str(tmp_path / "b/params.npz"))
+    _fake_run(tmp_path / "b", 2, 20.0, 200.0, init_params=str(a / "params.npz"))
+    with pytest.raises(ValueError, match="loops") as err:
+        params_provenance(a / "params.npz")
+    assert str(tmp_path / "b" / "params.npz") in str(err.value)
 
 
 def test_tracking_progress_plots_all_stages_and_skips_runs_without_evaluations(tmp_path):
-    from hzd_mjx import plots
+    from hzd_mjx.runs import plots
 
     def history(errors):
         return [

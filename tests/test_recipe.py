@@ -4,11 +4,11 @@ import json
 
 import numpy as np
 import pytest
-from test_train import TINY  # tests/ is on sys.path under pytest
+from test_train import TINY, shared_trainers  # noqa: F401 (tests/ is on sys.path)
 
 from hzd_mjx import train as cli
-from hzd_mjx.checkpoint import load_params_portable
-from hzd_mjx.recipe import RECIPE_FILE, run_recipe
+from hzd_mjx.runs.checkpoint import load_params_portable
+from hzd_mjx.runs.recipe import RECIPE_FILE, run_recipe
 
 
 @pytest.fixture
@@ -53,7 +53,7 @@ def test_recipe_chains_stages_and_continues_after_running_out_of_time(
     assert json.loads((run / RECIPE_FILE).read_text())["stages"] == ["first", "second"]
 
     # Finished: running it again trains nothing.
-    stages = cli._recipe_stages(tiny_recipe, [])
+    stages = cli.recipe_stages(tiny_recipe, [])
     again = run_recipe(tiny_recipe, stages, run, sets=[], quiet=True)
     assert again["train_wall_time_s"] == summary["train_wall_time_s"]
     assert _generations(run / "first") == [1, 2] and _generations(run / "second") == [1]
@@ -76,3 +76,27 @@ def test_cli_recipe_config_and_errors(tmp_path, capsys):
     assert "cannot change ['train.sigma']" in capsys.readouterr().err
     assert cli.main(["--run-dir", str(run), "--print-config"]) == 2
     assert "continue it with --resume" in capsys.readouterr().err
+
+
+def test_recipe_interrupted_anywhere_continues_to_its_end(
+    tiny_recipe, tmp_path, monkeypatch, capsys
+):
+    """Ctrl-C in stage 1's last generation, then in stage 2's first (before any checkpoint of
+    it); the presets change in between, and the started stage keeps its own config.json."""
+    from test_run_safety import interrupt_at
+
+    from hzd_mjx.runs.presets import PRESETS
+
+    run = tmp_path / "recipe"
+    interrupt_at(monkeypatch, ("first", 2), ("second", 1))
+    args = ["--preset", tiny_recipe, "--run-dir", str(run), "--quiet"]
+    assert cli.main(args) == 130
+    assert _generations(run / "first") == [1] and not (run / "second").exists()
+    monkeypatch.setitem(PRESETS, "first", {**PRESETS["first"], "train.sigma": 0.05})
+    assert cli.main(["--resume", str(run), "--quiet"]) == 130  # now in stage 2
+    assert _generations(run / "first") == [1, 2] and (run / "first" / "summary.json").is_file()
+    assert cli.main(["--resume", str(run), "--quiet"]) == 0
+    captured = capsys.readouterr()
+    assert "recipe tiny done" in captured.out and "stopped by" not in captured.err
+    assert _generations(run / "first") == [1, 2] and _generations(run / "second") == [1]
+    assert json.loads((run / "first" / "config.json").read_text())["train"]["sigma"] == 0.02

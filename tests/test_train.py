@@ -8,11 +8,20 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from hzd_mjx import policy as pol
 from hzd_mjx import train as cli
-from hzd_mjx.checkpoint import CheckpointError, load_params_portable
+from hzd_mjx.cassie import randomize, tracking
+from hzd_mjx.cassie.env import CassieWalk
+from hzd_mjx.es import generation as es_generation
+from hzd_mjx.es import rollout as es_rollout
 from hzd_mjx.es import train as es_train
-from hzd_mjx.run_logging import format_progress
+from hzd_mjx.runs import fingerprint, runner
+from hzd_mjx.runs.checkpoint import CheckpointError, load_params_portable
+from hzd_mjx.runs.config import build_config, load_run_config, override
+from hzd_mjx.runs.overrides import flatten
+from hzd_mjx.runs.records import format_progress
 
+EVAL_FN = tracking.make_tracking_eval_fn
 TINY = {
     "train.population_size": 4,
     "train.episode_length_ticks": 5,
@@ -24,16 +33,57 @@ TINY = {
 }
 
 
-def _tiny_config(num_generations):
-    cfg = cli.build_config("small", [])
-    cli.apply_overrides(cfg, {**TINY, "train.num_generations": num_generations})
+#: `train` keys only the host loop reads, and those only the evaluation reads.
+_HOST_KEYS = ("num_generations", "max_wall_time_s", "checkpoint_every", "keep_checkpoints")
+_EVAL_KEYS = ("eval_every", "eval_episode_length_ticks", "eval_commands", "tracking_tolerance_mps")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def shared_trainers():
+    """Trainers of one env and train config share their compiled generation (and, where the
+    evaluation settings match too, their compiled evaluation): a new trainer traces and
+    compiles MJX again, seconds to minutes on CPU. Its own `init` (seed, init_params) stays."""
+    real, cache = es_train.make_trainer, {}
+
+    def make_trainer(env, train_cfg, **kwargs):
+        trainer = real(env, train_cfg, **kwargs)  # builds jit wrappers; compiles nothing yet
+        train = {k: v for k, v in train_cfg.to_dict().items() if k not in _HOST_KEYS}
+        fns = sorted((k, v is None) for k, v in kwargs.items() if k != "init_params")
+        gen_key = json.dumps(
+            [env.config.to_dict(), {k: train[k] for k in train if k not in _EVAL_KEYS}, fns],
+            default=str,
+        )
+        eval_key = json.dumps([gen_key, train], default=str)
+        generation = cache.setdefault(gen_key, trainer.generation)
+        evaluate = cache.setdefault(eval_key, trainer.evaluate)
+        return trainer._replace(generation=generation, evaluate=evaluate)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(es_train, "make_trainer", make_trainer)
+        yield
+
+
+def _tiny_config(num_generations, **extra):
+    cfg = build_config("small", [])
+    override(cfg, {**TINY, "train.num_generations": num_generations, **extra})
     return cfg
 
 
-def test_two_generations_change_params_and_stay_finite(env):
+@pytest.fixture(scope="module")
+def straight(tmp_path_factory):
+    """A 4-generation tiny run, uninterrupted: the reference of the resume tests."""
+    run_dir = tmp_path_factory.mktemp("straight") / "run"
+    summary = runner.run(_tiny_config(4), run_dir, quiet=True)
+    return run_dir, summary
+
+
+def test_two_generations_change_params_and_stay_finite():
     cfg = _tiny_config(2)
-    spec, theta0 = es_train.make_policy_spec(env, jax.random.PRNGKey(int(cfg.train.seed)))
-    make_policy, params, history = es_train.train(env, cfg.train)
+    env = CassieWalk(cfg.env)  # the runs' env: their compiled generation is reused
+    spec, theta0 = pol.make_policy_spec(env, jax.random.PRNGKey(int(cfg.train.seed)))
+    make_policy, params, history = es_train.train(
+        env, cfg.train, randomization_fn=None, make_eval_fn=EVAL_FN
+    )
     assert params.shape == (5069,) == theta0.shape
     assert not np.allclose(np.asarray(params), np.asarray(theta0))
     assert len(history) == 2
@@ -44,14 +94,13 @@ def test_two_generations_change_params_and_stay_finite(env):
     assert action.shape == (45,) and np.all((np.asarray(action) >= 0) & (np.asarray(action) <= 1))
 
 
-def test_resume_two_plus_two_equals_four(tmp_path):
-    cfg4 = _tiny_config(4)
-    summary = cli.run(cfg4, tmp_path / "straight", quiet=True)
-    straight = np.load(tmp_path / "straight" / "params.npz")["params"]
+def test_resume_two_plus_two_equals_four(tmp_path, straight):
+    straight_dir, summary = straight
+    straight = np.load(straight_dir / "params.npz")["params"]
     assert summary["generations"] == 4
 
     cfg2 = _tiny_config(2)
-    cli.run(cfg2, tmp_path / "split", quiet=True)
+    runner.run(cfg2, tmp_path / "split", quiet=True)
     assert (
         cli.main(
             ["--resume", str(tmp_path / "split"), "--set", "train.num_generations=4", "--quiet"]
@@ -68,26 +117,27 @@ def test_resume_two_plus_two_equals_four(tmp_path):
         assert (tmp_path / "split" / name).exists(), name
 
     # Any kept generation exports as a portable file with its own time and samples.
-    last = es_train.export_generation_params(tmp_path / "straight", 4)
+    last = runner.export_generation_params(straight_dir, 4)
     np.testing.assert_array_equal(load_params_portable(last)[0], straight)
-    third, meta = load_params_portable(es_train.export_generation_params(tmp_path / "straight", 3))
+    third, meta = load_params_portable(runner.export_generation_params(straight_dir, 3))
     assert not np.array_equal(third, straight)
-    row = json.loads((tmp_path / "straight" / "metrics.jsonl").read_text().splitlines()[2])
+    row = json.loads((straight_dir / "metrics.jsonl").read_text().splitlines()[2])
     assert meta["generation"] == 3
     assert meta["walltime_s"] == row["training/walltime_s"] > 0
     assert meta["env_steps"] == row["training/env_steps"] > 0
     with pytest.raises(CheckpointError, match=r"available: \[2, 3, 4\]"):
-        es_train.export_generation_params(tmp_path / "straight", 1)
+        runner.export_generation_params(straight_dir, 1)
 
 
-def test_resume_rejects_other_config_and_missing_checkpoint(tmp_path, capsys):
-    cfg = _tiny_config(1)
-    cli.run(cfg, tmp_path / "run", quiet=True)
+def test_resume_rejects_other_config_and_missing_checkpoint(tmp_path, straight, capsys):
+    import shutil
+
+    shutil.copytree(straight[0], tmp_path / "run")
     stored = json.loads((tmp_path / "run" / "config.json").read_text())
     stored["train"]["sigma"] = 0.5
     (tmp_path / "run" / "config.json").write_text(json.dumps(stored))
     with pytest.raises(CheckpointError, match="sigma"):
-        cli.run(cli.load_run_config(tmp_path / "run"), tmp_path / "run", resume=True, quiet=True)
+        runner.run(load_run_config(tmp_path / "run"), tmp_path / "run", resume=True, quiet=True)
     assert cli.main(["--resume", str(tmp_path / "nothing")]) == 2
     assert "not found" in capsys.readouterr().err
 
@@ -117,25 +167,24 @@ def test_chunked_population_equals_plain_vmap():
 
     xs = jnp.arange(64.0).reshape(16, 4)
     keys = jax.random.split(jax.random.PRNGKey(0), 16)
-    plain = es_train._batched(f, 0, 16)(xs, keys)
-    chunked = es_train._batched(f, 4, 16)(xs, keys)
+    plain = es_rollout.chunked_vmap(f, 0, 16)(xs, keys)
+    chunked = es_rollout.chunked_vmap(f, 4, 16)(xs, keys)
     np.testing.assert_allclose(np.asarray(plain["y"]), np.asarray(chunked["y"]), rtol=1e-6)
     with pytest.raises(ValueError, match="multiple of chunk_size"):
-        es_train._batched(f, 5, 16)
+        es_rollout.chunked_vmap(f, 5, 16)
 
 
 def test_domain_randomization_changes_rollouts_and_stays_finite(env):
     cfg = _tiny_config(1)
-    spec, theta0 = es_train.make_policy_spec(env, jax.random.PRNGKey(0))
+    spec, theta0 = pol.make_policy_spec(env, jax.random.PRNGKey(0))
     strategy = es_train.make_strategy(cfg.train)
     ts = es_train.init_train_state(jax.random.PRNGKey(1), theta0, strategy)
     fitness = {}
     for flag in (False, True):
-        train_cfg = cfg.train.copy_and_resolve_references()
-        train_cfg.domain_randomization = flag
-        rollout = jax.jit(es_train.make_rollout_fn(env, spec, 5, flag))
+        fn = randomize.make_randomization_fn(cfg.env.randomize) if flag else None
+        rollout = jax.jit(es_rollout.make_rollout_fn(env, spec.apply, 5, randomization_fn=fn))
         out = rollout(ts.es_state.mean, jax.random.PRNGKey(3))
-        fitness[flag] = float(out["return"])
+        fitness[flag] = float(out.episode_return)
         assert np.isfinite(fitness[flag])
     assert fitness[True] != fitness[False]
 
@@ -145,14 +194,14 @@ def test_eval_reports_tracking_and_keeps_first_meeting_params(tmp_path):
     the first evaluation within `tracking_tolerance_mps` leaves its parameters and the
     time-to-walk in the summary (a tolerance nothing meets leaves neither)."""
     cfg = _tiny_config(2)
-    cli.apply_overrides(
+    override(
         cfg,
         {
             "train.eval_episode_length_ticks": 60,  # 1.2 s: steps end in the last 0.6 s
             "train.tracking_tolerance_mps": 10.0,
         },
     )
-    summary = cli.run(cfg, tmp_path / "loose", quiet=True)
+    summary = runner.run(cfg, tmp_path / "loose", quiet=True)
     rows = [json.loads(x) for x in (tmp_path / "loose" / "metrics.jsonl").read_text().splitlines()]
     err = rows[-1]["eval/tracking_error_max_mps"]
     assert np.isfinite(err) and 0.0 < err < 10.0 and rows[-1]["eval/falls"] == 0
@@ -169,21 +218,21 @@ def test_eval_reports_tracking_and_keeps_first_meeting_params(tmp_path):
     assert "within tolerance" in line and "MEETS" in line
     first = summary["first_meets_tracking"]
     assert first["generation"] == 2 and first["env_steps"] == rows[-1]["training/env_steps"]
-    snap, meta = load_params_portable(tmp_path / "loose" / es_train.FIRST_TRACKING_PARAMS)
+    snap, meta = load_params_portable(tmp_path / "loose" / runner.FIRST_TRACKING_PARAMS)
     assert snap.shape == (5069,) and meta["generation"] == 2
 
-    cli.apply_overrides(cfg, {"train.tracking_tolerance_mps": 0.0})
-    summary = cli.run(cfg, tmp_path / "strict", quiet=True)
+    override(cfg, {"train.tracking_tolerance_mps": 0.0})
+    summary = runner.run(cfg, tmp_path / "strict", quiet=True)
     assert summary["first_meets_tracking"] is None
-    assert not (tmp_path / "strict" / es_train.FIRST_TRACKING_PARAMS).exists()
+    assert not (tmp_path / "strict" / runner.FIRST_TRACKING_PARAMS).exists()
 
 
 def test_member_episode_keys_pair_members_share_and_pairs_differ():
     key = jax.random.PRNGKey(3)
     pop, episodes = 8, 2
     pair_of_member = jnp.arange(pop) % (pop // 2)
-    gen = np.asarray(es_train.member_episode_keys(key, pair_of_member, episodes, "generation"))
-    pair = np.asarray(es_train.member_episode_keys(key, pair_of_member, episodes, "pair"))
+    gen = np.asarray(es_generation.member_episode_keys(key, pair_of_member, episodes, "generation"))
+    pair = np.asarray(es_generation.member_episode_keys(key, pair_of_member, episodes, "pair"))
     assert gen.shape == pair.shape == (pop * episodes, 2)
     gen, pair = gen.reshape(pop, episodes, 2), pair.reshape(pop, episodes, 2)
     assert all(np.array_equal(gen[0], gen[m]) for m in range(pop))
@@ -194,11 +243,11 @@ def test_member_episode_keys_pair_members_share_and_pairs_differ():
     # A device holding pairs 2..3 gets the keys the single-device layout gives them.
     own = jnp.array([2, 3])
     local = np.asarray(
-        es_train.member_episode_keys(key, jnp.concatenate([own, own]), episodes, "pair")
+        es_generation.member_episode_keys(key, jnp.concatenate([own, own]), episodes, "pair")
     ).reshape(4, episodes, 2)
     np.testing.assert_array_equal(local, pair[[2, 3, 6, 7]])
     with pytest.raises(ValueError, match="episode_keys"):
-        es_train.member_episode_keys(key, pair_of_member, episodes, "member")
+        es_generation.member_episode_keys(key, pair_of_member, episodes, "member")
 
 
 def test_pair_episode_keys_give_pairs_different_tasks(env):
@@ -207,11 +256,13 @@ def test_pair_episode_keys_give_pairs_different_tasks(env):
     spreads = {}
     for mode in ("generation", "pair"):
         cfg = _tiny_config(1)
-        cli.apply_overrides(
+        override(
             cfg,
             {"train.sigma": 1e-6, "train.episode_keys": mode, "train.domain_randomization": True},
         )
-        _, _, history = es_train.train(env, cfg.train)
+        assert cfg.env.randomize.enabled  # the old key, moved
+        fn = randomize.make_randomization_fn(cfg.env.randomize)
+        _, _, history = es_train.train(env, cfg.train, randomization_fn=fn)
         spreads[mode] = history[0]["es/fitness_max"] - history[0]["es/fitness_min"]
     assert spreads["generation"] < 1e-3
     assert spreads["pair"] > 100 * max(spreads["generation"], 1e-6)
@@ -220,33 +271,36 @@ def test_pair_episode_keys_give_pairs_different_tasks(env):
 def test_runs_from_before_added_keys_still_resume():
     """A checkpoint whose config predates `train.episode_keys` and `train.init_params` has the
     fingerprint of today's config at the old behaviour ("generation", ""), not of others."""
-    now = cli.build_config("paper_stage1", []).to_dict()
+    now = build_config("paper_stage1", []).to_dict()
     before = json.loads(json.dumps(now))
     before["train"].pop("episode_keys")
     before["train"].pop("init_params")
     now["train"]["episode_keys"] = "generation"
-    assert cli._fingerprinted(before) == cli._fingerprinted(now)
+    assert fingerprint.fingerprinted(before) == fingerprint.fingerprinted(now)
     now["train"]["episode_keys"] = "pair"
-    assert cli._fingerprinted(before) != cli._fingerprinted(now)
+    assert fingerprint.fingerprinted(before) != fingerprint.fingerprinted(now)
     now["train"]["episode_keys"] = "generation"
     now["train"]["init_params"] = "experiments/paper_h100_mirror_5min/params.npz"
-    assert cli._fingerprinted(before) != cli._fingerprinted(now)
-    assert cli.build_config("paper_stage1", []).train.episode_keys == "pair"
+    assert fingerprint.fingerprinted(before) != fingerprint.fingerprinted(now)
+    assert build_config("paper_stage1", []).train.episode_keys == "pair"
 
 
-def test_init_params_starts_es_from_a_shipped_policy(env, tmp_path, capsys):
+def test_init_params_starts_es_from_a_shipped_policy(tmp_path, capsys):
     shipped = Path(__file__).resolve().parents[1] / "experiments/paper_h100_mirror_5min/params.npz"
     start, _ = load_params_portable(shipped, expected_dim=5069)
     cfg = _tiny_config(1)
-    cli.apply_overrides(cfg, {"train.init_params": str(shipped)})
-    _, params, _ = es_train.train(env, cfg.train)
-    _, nominal = es_train.make_policy_spec(env, jax.random.PRNGKey(int(cfg.train.seed)))
+    env = CassieWalk(cfg.env)
+    override(cfg, {"train.init_params": str(shipped)})
+    _, params, _ = es_train.train(
+        env, cfg.train, init_params=start, randomization_fn=None, make_eval_fn=EVAL_FN
+    )
+    _, nominal = pol.make_policy_spec(env, jax.random.PRNGKey(int(cfg.train.seed)))
     # One Adam step moves each parameter by about the learning rate, not back to nominal.
     assert np.max(np.abs(np.asarray(params) - start)) < 0.05
     assert np.max(np.abs(np.asarray(params) - np.asarray(nominal))) > 1.0
 
     # Run through the CLI's run(), the summary counts the shipped policy's own training.
-    summary = cli.run(cfg, tmp_path / "finetune", quiet=True)
+    summary = runner.run(cfg, tmp_path / "finetune", quiet=True)
     stage = summary["pretraining"]["stages"][-1]
     assert stage["run_dir"].endswith("paper_h100_mirror_5min") and stage["generation"] == 52
     assert summary["total_train_wall_time_s"] == pytest.approx(
@@ -256,9 +310,10 @@ def test_init_params_starts_es_from_a_shipped_policy(env, tmp_path, capsys):
 
     wrong = tmp_path / "wrong.npz"
     np.savez(wrong, params=np.zeros(7, np.float32), meta_json=np.array("{}"))
-    cli.apply_overrides(cfg, {"train.init_params": str(wrong)})
+    override(cfg, {"train.init_params": str(wrong)})
     with pytest.raises(ValueError, match=r"shape \(7,\), expected \(5069,\)"):
-        es_train.train(env, cfg.train)
+        runner.run(cfg, tmp_path / "wrong", quiet=True)
+    assert not (tmp_path / "wrong").exists()  # found before the run directory was made
     code = cli.main(["--init-params", str(tmp_path / "missing.npz"), "--print-config"])
     assert code == 2 and "no parameter file" in capsys.readouterr().err
 
@@ -273,8 +328,7 @@ def test_paper_tracking_preset_is_paper_with_the_tracking_changes(capsys):
     ):
         assert cli.main(["--preset", preset, "--print-config", *extra]) == 0
         out = capsys.readouterr().out
-        configs[preset] = dict(cli._flat_items(cli.ml_collections.ConfigDict(
-            json.loads(out[out.index("{"):]))))  # fmt: skip
+        configs[preset] = flatten(json.loads(out[out.index("{") :]))
     changed = {
         k
         for k in configs["paper_stage1"]

@@ -90,8 +90,8 @@ def load_params_portable(
         raise CheckpointError(f"no parameter file at {path}")
     if not zipfile.is_zipfile(path):  # np.load would try pickle and suggest allow_pickle
         raise CheckpointError(
-            f"{path} is not a portable parameter file (an .npz written by a run, e.g. "
-            "RUN_DIR/params.npz): it is not a zip archive"
+            f"{path} is corrupt or not an .npz file (a portable parameter file, e.g. a "
+            "run's params.npz): it is not a zip archive"
         )
     try:
         with np.load(path, allow_pickle=False) as z:
