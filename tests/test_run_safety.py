@@ -13,7 +13,7 @@ from test_train import _tiny_config, shared_trainers  # noqa: F401 (a fixture)
 
 from hzd_mjx import train as cli
 from hzd_mjx.runs import runner
-from hzd_mjx.runs.config import load_run_config
+from hzd_mjx.runs.config import build_config, load_run_config
 from hzd_mjx.runs.fingerprint import config_diff, config_fingerprint, fingerprinted
 from hzd_mjx.runs.records import read_metrics
 
@@ -204,3 +204,13 @@ def test_run_files_from_another_version_or_corrupt_are_named(tmp_path):
     (tmp_path / "metrics.jsonl").write_text('{"generation": 1}\n{"generation": 2, "es/\n')
     with pytest.raises(ValueError, match="metrics.jsonl line 2 is not valid JSON"):
         read_metrics(tmp_path)
+
+
+def test_randomisation_ranges_are_fingerprinted():
+    """At today's ranges env.randomize fingerprints as the old switch did; other ranges
+    are part of what a resume must match."""
+    default = fingerprinted(build_config("paper_stage1", []).to_dict())
+    assert "randomize" not in default["env"] and default["train"]["domain_randomization"]
+    wider = build_config("paper_stage1", ["env.randomize.friction_range=(0.3, 1.7)"])
+    assert fingerprinted(wider.to_dict())["env"]["randomize"]["friction_range"] == [0.3, 1.7]
+    assert config_fingerprint(fingerprinted(wider.to_dict())) != config_fingerprint(default)

@@ -40,13 +40,10 @@ def default_config() -> ml_collections.ConfigDict:
 def migrate(overrides: Mapping[str, Any], valid: Iterable[str]) -> dict[str, Any]:
     """Flat overrides with moved keys under the names `valid` (today's keys) knows."""
     valid = set(valid)
-    back = {new: old for old, new in RENAMED_KEYS.items()}
     out = {}
     for key, value in overrides.items():
         if key not in valid and RENAMED_KEYS.get(key) in valid:
             key = RENAMED_KEYS[key]
-        elif key not in valid and back.get(key) in valid:  # an env without its new section
-            key = back[key]
         out[key] = value
     return out
 

@@ -37,11 +37,6 @@ def _plain(config: Mapping[str, Any]) -> dict:
     return json.loads(json.dumps(config, default=str))
 
 
-def _default_randomize() -> dict | None:
-    section = env_lib.default_config().get("randomize")
-    return None if section is None else _plain(section.to_dict())
-
-
 def fingerprinted(cfg_dict: Mapping[str, Any]) -> dict:
     """The part of a resolved config (nested dict) that must match for a resume."""
     out = _plain(cfg_dict)
@@ -53,8 +48,8 @@ def fingerprinted(cfg_dict: Mapping[str, Any]) -> dict:
         if out.get(section, {}).get(leaf, old) == old:
             out.get(section, {}).pop(leaf, None)
     randomize = out.get("env", {}).get("randomize")
-    default = _default_randomize()
-    if randomize is not None and default is not None:
+    if randomize is not None:
+        default = _plain(env_lib.default_config().randomize.to_dict())
         rest = {k: v for k, v in randomize.items() if k != "enabled"}
         if rest == {k: v for k, v in default.items() if k != "enabled"}:
             out["env"].pop("randomize")
