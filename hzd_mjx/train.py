@@ -139,6 +139,7 @@ def _main_recipe(args) -> int:
     if name not in RECIPES:
         raise KeyError(f"{run_dir / RECIPE_FILE} names unknown recipe {name!r}")
     stages = recipe_stages(name, sets)
+    args.resume_hint = run_dir
     if args.print_config:
         print(json.dumps({stage: cfg.to_dict() for stage, cfg in stages}, indent=2))
         return 0
@@ -183,6 +184,7 @@ def _main_run(args) -> int:
         return 0
     if args.resume is None:
         check_new_run_dir(run_dir)
+    args.resume_hint = run_dir
     summary = run(cfg, run_dir, resume=args.resume is not None, quiet=args.quiet)
     if summary["stopped_by"] == "train.max_wall_time_s":
         print(
@@ -212,8 +214,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {msg}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        where = getattr(args, "resume_hint", None)
         print(
-            "interrupted: the generations run so far are checkpointed; continue with --resume",
+            "interrupted: every recorded generation is checkpointed; continue with --resume"
+            + (f" {where}" if where is not None else ""),
             file=sys.stderr,
         )
         return 130

@@ -91,6 +91,7 @@ def test_recipe_interrupted_anywhere_continues_to_its_end(
     interrupt_at(monkeypatch, ("first", 2), ("second", 1))
     args = ["--preset", tiny_recipe, "--run-dir", str(run), "--quiet"]
     assert cli.main(args) == 130
+    assert f"continue with --resume {run}" in capsys.readouterr().err
     assert _generations(run / "first") == [1] and not (run / "second").exists()
     monkeypatch.setitem(PRESETS, "first", {**PRESETS["first"], "train.sigma": 0.05})
     assert cli.main(["--resume", str(run), "--quiet"]) == 130  # now in stage 2
