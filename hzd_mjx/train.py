@@ -80,6 +80,23 @@ PRESETS["paper_tracking"] = {
     "env.command.resample_times_s": (2.5,),
     "env.reward.velocity_sigma_mps": 0.12,
 }
+#: One stage aimed at time-to-walk on one GPU (benchmarks/time_to_walk.py): the tracking
+#: stage's sharper velocity kernel and longer, once-switched command episodes from the start,
+#: a population of 4096 (on one H100 a generation costs about 1.3 x that of 1024 for 4 x the
+#: episodes: the rollout is latency-bound below a few thousand members), and an evaluation
+#: every 10 generations whose checkpoints are all kept as candidates.
+PRESETS["fast"] = {
+    **PRESETS["paper_stage1"],
+    "train.population_size": 4096,
+    "train.episodes_per_member": 1,
+    "train.num_generations": 300,
+    "train.episode_length_ticks": 200,
+    "env.command.resample_times_s": (2.0,),
+    "env.reward.velocity_sigma_mps": 0.15,
+    "train.eval_every": 10,
+    "train.eval_episode_length_ticks": 500,
+    "train.checkpoint_every": 10,
+}
 #: Presets that only make sense from a trained policy.
 FINE_TUNING_PRESETS = ("paper_tracking",)
 #: Presets run one after another (`hzd_mjx.recipe`), each fine-tuning the last one's policy.
