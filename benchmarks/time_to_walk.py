@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import re
 import signal
@@ -264,13 +265,18 @@ def seed_result(run_dir: Path) -> dict:
             {
                 "generation": g,
                 "wall_s": walls.get(g),
-                "tracking_error_max_mps": rows[g]["eval/tracking_error_max_mps"],
+                # null where an evaluation episode fell (the error is then infinite)
+                "tracking_error_max_mps": _finite(rows[g]["eval/tracking_error_max_mps"]),
                 "falls": rows[g].get("eval/falls"),
             }
             for g in sorted(rows)
             if "eval/tracking_error_max_mps" in rows[g]
         ],
     }
+
+
+def _finite(x: float) -> float | None:
+    return x if math.isfinite(x) else None
 
 
 def plot(results: list[dict], path: Path) -> Path:
@@ -282,7 +288,7 @@ def plot(results: list[dict], path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(7, 4))
     for r in results:
         pts = [
-            (c["wall_s"], min(c["tracking_error_max_mps"], 1.0))
+            (c["wall_s"], min(c["tracking_error_max_mps"] or 1.0, 1.0))
             for c in r["curve"]
             if c["wall_s"] is not None
         ]
@@ -345,14 +351,23 @@ def report(out: Path) -> Path:
         "plot": png.name,
     }
     path = RESULTS_DIR / f"time_to_walk-{stamp}-{device}.json"
-    path.write_text(json.dumps(payload, indent=2, default=float))
+    # JSON has no infinity: a seed that never passed has wall_s null, the summary null too.
+    for key in ("median_wall_s", "worst_wall_s"):
+        if payload[key] == float("inf"):
+            payload[key] = None
+    path.write_text(json.dumps(payload, indent=2))
+    cap = timing["cap_s"]
+
+    def fmt(x: float) -> str:
+        return f"{x:.0f} s" if x != float("inf") else f"not reached within the {cap:.0f} s cap"
+
     line = (
         f"- {payload['date']} `time_to_walk` on {timing['device']} (jax {versions['jax']}, "
-        f"mujoco/mjx {versions['mujoco']}): preset "
-        f"{timing['preset']} {' '.join(timing['sets'])}, {len(results)} seeds, cold cache: "
-        f"median {payload['median_wall_s']:.0f} s, worst {payload['worst_wall_s']:.0f} s "
-        f"from process start to a policy passing in MJX and the full model "
-        f"(per seed {[r['wall_s'] and round(r['wall_s']) for r in results]}) [{path.name}]\n"
+        f"mujoco/mjx {versions['mujoco']}): preset {timing['preset']} "
+        f"{' '.join(timing['sets'])}, {len(results)} seed(s), cold cache: median "
+        f"{fmt(statistics.median(walls))}, worst {fmt(max(walls))} from process "
+        f"start to a policy passing in MJX and the full model (per seed "
+        f"{[r['wall_s'] and round(r['wall_s']) for r in results]}) [{path.name}]\n"
     )
     with RESULTS_MD.open("a") as f:
         f.write(line)
