@@ -1,0 +1,86 @@
+"""benchmarks/time_to_walk.py on fabricated run directories (no training, no JAX)."""
+
+import json
+
+import pytest
+
+from benchmarks import time_to_walk as ttw
+
+pytestmark = pytest.mark.timeout(60)
+
+
+def _engine(falls=0, err=0.05, fwd=100.0, back=100.0):
+    return {
+        "falls": falls,
+        "tracking_abs_error_max_mps": err,
+        "push_forward_max_N": fwd,
+        "push_backward_max_N": back,
+    }
+
+
+def test_passes_checks_every_acceptance_item():
+    assert ttw.passes(_engine())
+    assert not ttw.passes(_engine(falls=1))
+    assert not ttw.passes(_engine(err=0.11))
+    assert not ttw.passes(_engine(fwd=35.0))
+    assert not ttw.passes(_engine(back=40.0))
+
+
+def _fake_seed(root, seed, walls, meets, judged):
+    run = root / f"seed{seed}"
+    run.mkdir(parents=True)
+    rows = []
+    for g, err in enumerate(walls, start=1):
+        rows.append(
+            {
+                "generation": g,
+                "training/env_steps": 1000.0 * g,
+                "eval/tracking_error_max_mps": err,
+                "eval/falls": 0.0,
+                "eval/meets_tracking": float(g in meets),
+            }
+        )
+    (run / "metrics.jsonl").write_text("\n".join(json.dumps(r) for r in rows) + "\n{partial")
+    timing = {
+        "seed": seed,
+        "preset": "fast",
+        "sets": [],
+        "cap_s": 300.0,
+        "device": "gpu:NVIDIA H100 x1",
+        "versions": {"jax": "0.11.2", "mujoco": "3.17.0"},
+        "process_wall_s": 100.0 + 10 * len(walls),
+        "generation_wall_s": {str(g): 100.0 + 10 * g for g in range(1, len(walls) + 1)},
+    }
+    (run / ttw.TIMING_FILE).write_text(json.dumps(timing))
+    (run / ttw.CONFIRM_FILE).write_text(json.dumps(judged))
+    return run
+
+
+def test_report_takes_the_first_candidate_that_passes_in_both(tmp_path, monkeypatch):
+    monkeypatch.setattr(ttw, "RESULTS_DIR", tmp_path / "results")
+    monkeypatch.setattr(ttw, "RESULTS_MD", tmp_path / "RESULTS.md")
+    out = tmp_path / "ttw"
+    ok = {"passes_mjx": True, "passes_full": True}
+    _fake_seed(
+        out,
+        0,
+        [0.3, 0.09, 0.08, 0.07],
+        meets={2, 3, 4},
+        judged={"2": {"passes_mjx": True, "passes_full": False}, "3": ok},
+    )
+    _fake_seed(out, 1, [0.3, 0.2, 0.15], meets=set(), judged={})
+    _fake_seed(out, 2, [0.2, 0.09], meets={2}, judged={"2": ok})
+    assert ttw.candidates(out / "seed0") == [2, 3, 4]  # the partial line is left out
+    path = ttw.report(out)
+    data = json.loads(path.read_text())
+    by_seed = {s["seed"]: s for s in data["seeds"]}
+    assert by_seed[0]["generation"] == 3 and by_seed[0]["wall_s"] == 130.0
+    assert by_seed[0]["physics_steps"] == 3000.0
+    assert by_seed[1]["wall_s"] is None and by_seed[1]["generation"] is None
+    assert by_seed[2]["wall_s"] == 120.0
+    assert data["median_wall_s"] == 130.0
+    assert data["worst_wall_s"] is None  # one seed never passed
+    assert data["device"] == "gpu:NVIDIA H100 x1"
+    assert (tmp_path / "results" / data["plot"]).is_file()
+    line = (tmp_path / "RESULTS.md").read_text()
+    assert "median 130 s" in line and "not reached within the 300 s cap" in line
