@@ -9,13 +9,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from hzd_mjx.cassie.constants import MIRROR_SIGN  # noqa: E402
-
-
-def _save(fig, path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+from hzd_mjx.runs.plots import save_figure  # noqa: E402
 
 
 def plot_tracking(t, cmd, vel, path, title) -> Path:
@@ -29,7 +23,7 @@ def plot_tracking(t, cmd, vel, path, title) -> Path:
         axes[i].grid(alpha=0.3)
     axes[1].set_xlabel("time (s)")
     fig.suptitle(title)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_limit_cycle(rec, dt, t_from, path, title) -> Path:
@@ -48,7 +42,7 @@ def plot_limit_cycle(rec, dt, t_from, path, title) -> Path:
         ax.grid(alpha=0.3)
     axes[0].legend()
     fig.suptitle(title)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_push(t, vel, force, path, title) -> Path:
@@ -64,4 +58,4 @@ def plot_push(t, vel, force, path, title) -> Path:
     ax.grid(alpha=0.3)
     ax.legend()
     ax.set_title(title)
-    return _save(fig, path)
+    return save_figure(fig, path)

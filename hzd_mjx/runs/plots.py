@@ -10,7 +10,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 
-def _save(fig, path) -> Path:
+def save_figure(fig, path) -> Path:
+    """Lay out, write (110 dpi) and close `fig`; returns the path (also for evaluation)."""
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -44,7 +45,7 @@ def training_curve(history: list[dict], path: str | Path) -> Path:
     ax.grid(alpha=0.3)
     wall = history[-1].get("training/walltime_s", 0.0) if history else 0.0
     fig.suptitle(f"hzd_mjx ES training ({len(history)} generations, {wall:.0f} s)")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def tracking_progress(
@@ -91,4 +92,4 @@ def tracking_progress(
         ax.grid(alpha=0.3)
         ax.legend()
     fig.suptitle("in-training tracking evaluation (x: an evaluation with a fall)")
-    return _save(fig, path)
+    return save_figure(fig, path)
