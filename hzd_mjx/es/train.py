@@ -110,16 +110,19 @@ class TrainState:
     generation: jax.Array
 
 
-def make_strategy(cfg: ml_collections.ConfigDict) -> OpenES:
-    return OpenES(
-        ESConfig(
-            population_size=int(cfg.population_size),
-            sigma=float(cfg.sigma),
-            learning_rate=float(cfg.learning_rate),
-            weight_decay=float(cfg.weight_decay),
-            optimizer=str(cfg.optimizer),
-        )
+def es_config(cfg: ml_collections.ConfigDict) -> ESConfig:
+    """The strategy's settings from the `train` section (ESConfig checks them)."""
+    return ESConfig(
+        population_size=int(cfg.population_size),
+        sigma=float(cfg.sigma),
+        learning_rate=float(cfg.learning_rate),
+        weight_decay=float(cfg.weight_decay),
+        optimizer=str(cfg.optimizer),
     )
+
+
+def make_strategy(cfg: ml_collections.ConfigDict) -> OpenES:
+    return OpenES(es_config(cfg))
 
 
 def init_train_state(key, spec_params: jax.Array, strategy: OpenES) -> TrainState:

@@ -15,7 +15,6 @@ import ml_collections
 
 from hzd_mjx.cassie import env as env_lib
 from hzd_mjx.es import train as es_train
-from hzd_mjx.es.strategy import ESConfig
 from hzd_mjx.runs.config import default_config
 from hzd_mjx.runs.overrides import flatten
 
@@ -78,13 +77,7 @@ def _train(cfg: ml_collections.ConfigDict) -> list[str]:
     if not (isinstance(t.seed, int) and 0 <= t.seed < _SEED_LIMIT):
         errors.append(f"train.seed must be an integer in [0, 2**32), got {t.seed!r}")
     try:
-        ESConfig(
-            population_size=int(t.population_size),
-            sigma=float(t.sigma),
-            learning_rate=float(t.learning_rate),
-            weight_decay=float(t.weight_decay),
-            optimizer=str(t.optimizer),
-        )
+        es_train.es_config(t)
     except ValueError as err:
         errors.append(f"train.{err}")
     if int(t.eval_every) < 0:
