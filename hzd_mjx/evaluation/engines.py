@@ -8,8 +8,13 @@ physics step and record the same per-tick quantities (:func:`record`):
 * `CMujocoEngine`: C MuJoCo on the full-fidelity model (every link collision, PGS,
   0.5 ms), one episode at a time, stopped at the first fall (sim-to-sim).
 
-An engine's ``batch(commands [B, T, 2] m/s, forces [B, T, 3] N) -> records`` holds
-``{name: [B, T, ...]}`` numpy arrays; a force is applied at the pelvis for the whole tick.
+An engine's ``batch(commands [B, T, 2] m/s, forces [B, T, 3] N, delays_ms [B] = 0) ->
+records`` holds ``{name: [B, T, ...]}`` numpy arrays; a force is applied at the pelvis for
+the whole tick. ``delays_ms`` delays the whole observation the walking controller reads
+(the HZDObservation: state, sole heights and command; policy and controller inputs both)
+by that many milliseconds, quantised to the engine's physics step (`delay_steps`), through
+a `cassie.delay` line pushed every physics step; the records hold the true, undelayed
+state. Delay 0 is the identity (a one-slot line), so it reproduces the undelayed engines.
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ from mujoco import mjx
 from hzd_mjx import policy as pol
 from hzd_mjx.cassie import constants as c
 from hzd_mjx.cassie import sensors
+from hzd_mjx.cassie.delay import delay_init, delay_push, delay_read
 from hzd_mjx.cassie.env import CassieWalk
 from hzd_mjx.cassie.model import load_mj_model
 from hzd_mjx.cassie.termination import fell
@@ -65,6 +71,23 @@ def sole_site_ids(mj_model: mujoco.MjModel) -> np.ndarray:
     return np.array([mj_model.site(n).id for n in c.SOLE_SITES])
 
 
+def delay_steps(delays_ms, timestep_s: float, batch: int) -> np.ndarray:
+    """Delays [B] (ms, None: all 0) -> whole physics steps [B] int32 (rounded, half up)."""
+    if delays_ms is None:
+        return np.zeros(batch, np.int32)
+    ms = np.broadcast_to(np.asarray(delays_ms, np.float64), (batch,))
+    if np.any(ms < 0) or not np.all(np.isfinite(ms)):
+        raise ValueError(f"observation delays must be finite and >= 0 ms, got {ms}")
+    return np.floor(ms / (1e3 * timestep_s) + 0.5).astype(np.int32)
+
+
+def delayed(line, obs, steps):
+    """Push the newest observation into the line; (the one `steps` physics steps old, the
+    line)."""
+    line = delay_push(line, obs)
+    return delay_read(line, steps), line
+
+
 def record(obs, hstate, height, fallen) -> dict:
     """What an engine keeps of one control tick (SI units, heading frame velocities)."""
     return {
@@ -89,47 +112,59 @@ class MJXEngine:
         self.policy = policy
         self._compiled = {}
 
-    def batch(self, commands: np.ndarray, forces: np.ndarray) -> dict:
-        """commands [B, T, 2] and forces [B, T, 3] per control tick -> records [B, T, ...]."""
+    @property
+    def timestep_s(self) -> float:
+        """The physics step (s): the quantum of an observation delay."""
+        return float(self.policy.env.mj_model.opt.timestep)
+
+    def batch(self, commands: np.ndarray, forces: np.ndarray, delays_ms=None) -> dict:
+        """commands [B, T, 2] and forces [B, T, 3] per control tick, observation delays
+        [B] (ms, default 0) -> records [B, T, ...]. Compiled once per batch shape and
+        longest delay."""
         batch = commands.shape[0]
+        steps = delay_steps(delays_ms, self.timestep_s, batch)
         chunk = cpu_chunk_size(batch)
         padded = -(-batch // chunk) * chunk if chunk else batch
         if padded != batch:  # repeat the last episode to fill the last chunk
             commands = np.concatenate([commands, np.repeat(commands[-1:], padded - batch, 0)])
             forces = np.concatenate([forces, np.repeat(forces[-1:], padded - batch, 0)])
-        if (chunk, padded) not in self._compiled:
-            fn = chunked_vmap(self._episode_fn(), chunk, padded)
-            self._compiled[(chunk, padded)] = jax.jit(fn)
-        out = self._compiled[(chunk, padded)](jnp.asarray(commands), jnp.asarray(forces))
+            steps = np.concatenate([steps, np.repeat(steps[-1:], padded - batch, 0)])
+        key = (chunk, padded, int(steps.max()))
+        if key not in self._compiled:
+            fn = chunked_vmap(self._episode_fn(key[2]), chunk, padded)
+            self._compiled[key] = jax.jit(fn)
+        out = self._compiled[key](jnp.asarray(commands), jnp.asarray(forces), jnp.asarray(steps))
         return jax.tree.map(lambda x: np.asarray(x)[:batch], out)
 
-    def _episode_fn(self):
+    def _episode_fn(self, max_steps: int):
         env, params = self.policy.env, self.policy.params
         model, observe, n_sub = env.sys, env.hzd_observation, env.n_substeps
         init_fn, step_fn = self.policy.controller(float(env.mj_model.opt.timestep))
         pelvis, gear, term = env.pelvis_body_id, env.motor_gear, env.config.termination
         home = jnp.asarray(env.mj_model.key(c.HOME_KEYFRAME).qpos, jnp.float32)
 
-        def tick(carry, inp):
-            data, cs, down = carry
-            cmd, force = inp
+        def episode(cmds, frcs, steps):
+            def tick(carry, inp):
+                data, cs, line, down = carry
+                cmd, force = inp
 
-            def substep(carry, _):
-                data, cs = carry
-                tau, cs = step_fn(params, cs, observe(data, cmd))
-                xfrc = data.xfrc_applied.at[pelvis, :3].set(force)
-                data = mjx.step(model, data.replace(ctrl=tau / gear, xfrc_applied=xfrc))
-                return (data, cs), None
+                def substep(carry, _):
+                    data, cs, line = carry
+                    obs, line = delayed(line, observe(data, cmd), steps)
+                    tau, cs = step_fn(params, cs, obs)
+                    xfrc = data.xfrc_applied.at[pelvis, :3].set(force)
+                    data = mjx.step(model, data.replace(ctrl=tau / gear, xfrc_applied=xfrc))
+                    return (data, cs, line), None
 
-            (data, cs), _ = jax.lax.scan(substep, (data, cs), None, n_sub)
-            o = observe(data, cmd)
-            down = down | fell(data.qpos, o.rpy, term) | ~jnp.all(jnp.isfinite(data.qpos))
-            return (data, cs, down), record(o, cs.hzd, data.qpos[2], down)
+                (data, cs, line), _ = jax.lax.scan(substep, (data, cs, line), None, n_sub)
+                o = observe(data, cmd)
+                down = down | fell(data.qpos, o.rpy, term) | ~jnp.all(jnp.isfinite(data.qpos))
+                return (data, cs, line, down), record(o, cs.hzd, data.qpos[2], down)
 
-        def episode(cmds, frcs):
             data = mjx.forward(model, mjx.make_data(model).replace(qpos=home))
-            cs = init_fn(observe(data, cmds[0]))
-            _, recs = jax.lax.scan(tick, (data, cs, jnp.zeros((), bool)), (cmds, frcs))
+            obs0 = observe(data, cmds[0])
+            carry = (data, init_fn(obs0), delay_init(obs0, max_steps), jnp.zeros((), bool))
+            _, recs = jax.lax.scan(tick, carry, (cmds, frcs))
             return recs
 
         return episode
@@ -150,9 +185,10 @@ class CMujocoEngine:
         gear = jnp.asarray(c.MOTOR_GEAR)
 
         @jax.jit
-        def control(cs, qpos, qvel, z, cmd):
-            tau, cs = step_fn(params, cs, sensors.hzd_observation(qpos, qvel, z, cmd))
-            return tau / gear, cs
+        def control(cs, line, steps, qpos, qvel, z, cmd):
+            obs, line = delayed(line, sensors.hzd_observation(qpos, qvel, z, cmd), steps)
+            tau, cs = step_fn(params, cs, obs)
+            return tau / gear, cs, line
 
         @jax.jit
         def observe(cs, qpos, qvel, z, cmd):
@@ -164,20 +200,32 @@ class CMujocoEngine:
             lambda qpos, qvel, z, cmd: init_fn(sensors.hzd_observation(qpos, qvel, z, cmd))
         )
 
-    def episode(self, commands: np.ndarray, forces: np.ndarray, frames=None) -> dict:
-        """commands [T, 2], forces [T, 3] per control tick -> records [T, ...]; stops
-        early after a fall (the rest padded with the fallen record). `frames(model, data)`
-        is called after every tick."""
+    @property
+    def timestep_s(self) -> float:
+        """The physics step (s): the quantum of an observation delay."""
+        return float(self.model.opt.timestep)
+
+    def episode(
+        self, commands: np.ndarray, forces: np.ndarray, frames=None, delay_ms: float = 0.0
+    ) -> dict:
+        """commands [T, 2], forces [T, 3] per control tick, an observation delay (ms) ->
+        records [T, ...]; stops early after a fall (the rest padded with the fallen
+        record). `frames(model, data)` is called after every tick."""
         m, d = self.model, mujoco.MjData(self.model)
         mujoco.mj_resetDataKeyframe(m, d, 0)
         mujoco.mj_forward(m, d)
-        cs = self._init(d.qpos, d.qvel, d.site_xpos[self.sole, 2], commands[0])
+        steps = int(delay_steps(delay_ms, self.timestep_s, 1)[0])
+        z = d.site_xpos[self.sole, 2]
+        cs = self._init(d.qpos, d.qvel, z, commands[0])
+        line = delay_init(sensors.hzd_observation(d.qpos, d.qvel, z, commands[0]), steps)
+        steps = jnp.int32(steps)
         recs, down = [], False
         for t in range(len(commands)):
             cmd = commands[t].astype(np.float32)
             d.xfrc_applied[self.pelvis, :3] = forces[t]
             for _ in range(self.n_sub):
-                ctrl, cs = self._control(cs, d.qpos, d.qvel, d.site_xpos[self.sole, 2], cmd)
+                z = d.site_xpos[self.sole, 2]
+                ctrl, cs, line = self._control(cs, line, steps, d.qpos, d.qvel, z, cmd)
                 d.ctrl[:] = np.asarray(ctrl)
                 mujoco.mj_step(m, d)
             rec = jax.device_get(self._observe(cs, d.qpos, d.qvel, d.site_xpos[self.sole, 2], cmd))
@@ -191,8 +239,13 @@ class CMujocoEngine:
                 break
         return {k: np.stack([r[k] for r in recs]) for k in recs[0]}
 
-    def batch(self, commands: np.ndarray, forces: np.ndarray) -> dict:
-        outs = [self.episode(cm, fo) for cm, fo in zip(commands, forces, strict=True)]
+    def batch(self, commands: np.ndarray, forces: np.ndarray, delays_ms=None) -> dict:
+        """`episode` for each of B episodes, one at a time -> records [B, T, ...]."""
+        ms = delay_steps(delays_ms, self.timestep_s, len(commands)) * 1e3 * self.timestep_s
+        outs = [
+            self.episode(cm, fo, delay_ms=dl)
+            for cm, fo, dl in zip(commands, forces, ms, strict=True)
+        ]
         return {k: np.stack([o[k] for o in outs]) for k in outs[0]}
 
 
