@@ -9,23 +9,29 @@ import numpy as np
 
 def default_command_config() -> ml_collections.ConfigDict:
     """The ``env.command`` section: uniform ranges (m/s, heading frame), the episode times
-    (s) at which a new command is drawn, and the probability of a zero command."""
+    (s) at which a new command is drawn, the probability of a zero command, and the
+    abrupt changes of `hzd_mjx.cassie.schedule`: Poisson switches at ``switch_rate_hz``
+    (1/s; 0: none) and a ramp to each new command over ``ramp_s`` (s; 0: a step)."""
     cfg = ml_collections.ConfigDict()
     cfg.vx_range_mps = (-0.5, 1.0)
     cfg.vy_range_mps = (-0.3, 0.3)
     cfg.resample_times_s = (5.0,)
     cfg.zero_probability = 0.1
+    cfg.switch_rate_hz = 0.0
+    cfg.ramp_s = 0.0
     return cfg
 
 
 def default_push_config() -> ml_collections.ConfigDict:
     """The ``env.push`` section: one horizontal push on the pelvis per episode, with
-    ``probability``, magnitude (N), start time (s) and duration (s)."""
+    ``probability``, magnitude (N), start time (s) and duration (s): ``duration_s``, or
+    uniform in ``duration_range_s`` (s) when that is a pair (empty: the fixed duration)."""
     cfg = ml_collections.ConfigDict()
     cfg.probability = 0.0
     cfg.magnitude_range_N = (0.0, 50.0)
     cfg.start_range_s = (2.0, 8.0)
     cfg.duration_s = 0.5
+    cfg.duration_range_s = ()
     return cfg
 
 
@@ -55,6 +61,11 @@ def validate_command(command, cfg: ml_collections.ConfigDict) -> np.ndarray:
 def sample_push(rng: jax.Array, cfg: ml_collections.ConfigDict) -> dict:
     """Push schedule: force [3] (N, horizontal, random direction), start and end (s)."""
     k1, k2, k3, k4 = jax.random.split(rng, 4)
+    duration = cfg.duration_s
+    if len(cfg.duration_range_s) == 2:
+        # Its own key folded in, so the other draws stay those of a fixed duration.
+        lo, hi = cfg.duration_range_s
+        duration = jax.random.uniform(jax.random.fold_in(rng, 4), (), minval=lo, maxval=hi)
     mag = jax.random.uniform(
         k1, (), minval=cfg.magnitude_range_N[0], maxval=cfg.magnitude_range_N[1]
     )
@@ -62,7 +73,7 @@ def sample_push(rng: jax.Array, cfg: ml_collections.ConfigDict) -> dict:
     start = jax.random.uniform(k3, (), minval=cfg.start_range_s[0], maxval=cfg.start_range_s[1])
     on = jax.random.uniform(k4) < cfg.probability
     force = jnp.where(on, mag, 0.0) * jnp.stack([jnp.cos(angle), jnp.sin(angle), 0.0])
-    return {"push_force_N": force, "push_start_s": start, "push_end_s": start + cfg.duration_s}
+    return {"push_force_N": force, "push_start_s": start, "push_end_s": start + duration}
 
 
 def check_range(name: str, lo_hi) -> tuple[float, float]:
@@ -81,3 +92,24 @@ def validate_config(command_cfg, push_cfg) -> None:
     check_range("push.start_range_s", push_cfg.start_range_s)
     if not 0.0 <= push_cfg.probability <= 1.0:
         raise ValueError(f"push.probability must be in [0, 1], got {push_cfg.probability}")
+    if not 0.0 <= command_cfg.zero_probability <= 1.0:
+        raise ValueError(
+            f"command.zero_probability must be in [0, 1], got {command_cfg.zero_probability}"
+        )
+    for name, value in (
+        ("command.switch_rate_hz", command_cfg.switch_rate_hz),
+        ("command.ramp_s", command_cfg.ramp_s),
+        ("push.duration_s", push_cfg.duration_s),
+    ):
+        if not float(value) >= 0.0:
+            raise ValueError(f"{name} must be >= 0, got {value}")
+    durations = tuple(push_cfg.duration_range_s)
+    if durations:
+        if len(durations) != 2:
+            raise ValueError(
+                "push.duration_range_s must be () (the fixed push.duration_s) or a pair "
+                f"(low, high) in s, got {durations!r}"
+            )
+        lo, hi = check_range("push.duration_range_s", durations)
+        if lo < 0.0:
+            raise ValueError(f"push.duration_range_s must have low >= 0 s, got {durations!r}")

@@ -34,7 +34,7 @@ from mujoco import mjx
 
 from hzd_mjx import policy as pol
 from hzd_mjx import walking_controller as wc
-from hzd_mjx.cassie import commands, rewards, sensors, termination
+from hzd_mjx.cassie import commands, perception, rewards, schedule, sensors, termination
 from hzd_mjx.cassie import constants as c
 from hzd_mjx.cassie import randomize as randomize_lib
 from hzd_mjx.cassie.model import load_mj_model
@@ -69,6 +69,7 @@ def default_config() -> ml_collections.ConfigDict:
     cfg.push = commands.default_push_config()
     cfg.policy = pol.default_config()
     cfg.randomize = randomize_lib.default_config()
+    cfg.observation = perception.default_config()
     cfg.controller = hzd.default_config()
     cfg.lock()
     return cfg
@@ -83,6 +84,7 @@ def validate_config(cfg: ml_collections.ConfigDict) -> None:
     commands.validate_config(cfg.command, cfg.push)
     rewards.validate_config(cfg.reward)
     randomize_lib.validate_config(cfg.randomize)
+    perception.validate_config(cfg.observation)
 
 
 class CassieWalk(Env):
@@ -101,6 +103,7 @@ class CassieWalk(Env):
                 f"control_dt_s={cfg.control_dt_s} is not a whole number of model timesteps ({dt})"
             )
         self.n_substeps = int(round(n_sub))
+        self.physics_dt = dt
         ctrl_cfg = cfg.controller.copy_and_resolve_references()
         with ctrl_cfg.unlocked():
             ctrl_cfg.dt_s = dt
@@ -186,6 +189,7 @@ class CassieWalk(Env):
         hobs = self.hzd_observation(data, cmd)
         ctrl_state = self._ctrl_init(hobs)
         info = {
+            **self._robust_info(rng, cmd, hobs),
             "rng": rng,
             "command": cmd,
             "command_fixed": jnp.asarray(command is not None),
@@ -194,7 +198,9 @@ class CassieWalk(Env):
             "time_s": jnp.zeros((), jnp.float32),
             **self.sample_push(k_push),
         }
-        obs = self._observation(hobs, ctrl_state)
+        obs = self._observation(
+            self._perceived(rng, data, hobs, info.get("obs_line"), info), ctrl_state
+        )
         zero = jnp.zeros((), jnp.float32)
         metrics = {name: zero for name in METRICS}
         return State(data, obs, zero, zero, metrics, info)
@@ -204,8 +210,8 @@ class CassieWalk(Env):
         then reward, termination and the per-tick metrics (`METRICS`)."""
         info = state.info
         latch = wc.latch_take(info["latch"], self.params_from_action(action))
-        cmd = self._maybe_resample_command(info)
-        data, cs, switched, tau_sq = self._physics_tick(
+        cmd, sched = self._next_command(info)
+        data, cs, switched, tau_sq, line = self._physics_tick(
             model, state.pipeline_state, info, latch, cmd
         )
 
@@ -215,7 +221,14 @@ class CassieWalk(Env):
         )
         cs = jax.tree.map(lambda new, old: jnp.where(finite, new, old), cs, info["ctrl_state"])
         hobs = self.hzd_observation(data, cmd)
-        obs = self._observation(hobs, cs)
+        if line is not None:
+            line = jax.tree.map(
+                lambda new, old: jnp.where(finite, new, old), line, info["obs_line"]
+            )
+            sched["obs_line"] = line
+        # The policy sees what the controller will see at the next substep (delayed, noisy);
+        # the reward and the termination the truth.
+        obs = self._observation(self._perceived(info["rng"], data, hobs, line, info), cs)
         terms = rewards.reward_terms(
             self._config.reward,
             velocity_error=cs.velocity_filtered - hobs.command,
@@ -237,6 +250,7 @@ class CassieWalk(Env):
         metrics.update(self._step_metrics(cs, info["ctrl_state"], cmd))
         new_info = {
             **info,
+            **sched,
             "command": cmd,
             "ctrl_state": cs,
             "latch": wc.latch_rearm(latch, switched),
@@ -264,11 +278,16 @@ class CassieWalk(Env):
 
     def _physics_tick(self, model, data, info, latch: wc.Latch, cmd):
         """`n_substeps` physics steps under the held parameters and the push schedule.
-        Returns (data, ctrl_state, any switch [] bool, Σ mean((τ / τ_max)²))."""
+        Returns (data, ctrl_state, any switch [] bool, Σ mean((τ / τ_max)²), the observation
+        delay line (None without a delay, `perception`))."""
+        perceived = perception.enabled(self._config.observation)
 
         def substep(carry, _):
-            data, cs, switched, tau_sq = carry
-            tau, cs = self._ctrl_step(latch.params, cs, self.hzd_observation(data, cmd))
+            data, cs, switched, tau_sq, line = carry
+            seen = self.hzd_observation(data, cmd)
+            if perceived:
+                seen, line = self._perceive(info["rng"], data, seen, line, info)
+            tau, cs = self._ctrl_step(latch.params, cs, seen)
             t = data.time
             push_on = (t >= info["push_start_s"]) & (t < info["push_end_s"])
             xfrc = data.xfrc_applied.at[self.pelvis_body_id, :3].set(
@@ -277,9 +296,9 @@ class CassieWalk(Env):
             data = data.replace(ctrl=tau / self.motor_gear, xfrc_applied=xfrc)
             data = mjx.step(model, data)
             tau_sq = tau_sq + jnp.mean((tau / c.JOINT_TORQUE_LIMIT_NM) ** 2)
-            return (data, cs, switched | cs.switched, tau_sq), None
+            return (data, cs, switched | cs.switched, tau_sq, line), None
 
-        init = (data, info["ctrl_state"], jnp.zeros((), bool), jnp.zeros(()))
+        init = (data, info["ctrl_state"], jnp.zeros((), bool), jnp.zeros(()), info.get("obs_line"))
         out, _ = jax.lax.scan(substep, init, None, self.n_substeps)
         return out
 
@@ -295,12 +314,45 @@ class CassieWalk(Env):
             "step_abs_error_vy_mps": err[1],
         }
 
-    def _maybe_resample_command(self, info) -> jax.Array:
+    def _next_command(self, info) -> tuple[jax.Array, dict]:
+        """(command [2] (m/s) of this tick, updated schedule entries of ``info``): a fresh
+        draw at the resample times, and with `schedule` on at Poisson switches, ramped."""
         t0, t1 = info["time_s"], info["time_s"] + self.dt
         crossed = jnp.any((self._resample_times > t0) & (self._resample_times <= t1))
-        crossed = crossed & ~info["command_fixed"]
         fresh = self.sample_command(jax.random.fold_in(info["rng"], jnp.int32(t1 * 1000)))
-        return jnp.where(crossed, fresh, info["command"])
+        cfg = self._config.command
+        if not schedule.enabled(cfg):
+            crossed = crossed & ~info["command_fixed"]
+            return jnp.where(crossed, fresh, info["command"]), {}
+        tick = jnp.round(t1 / self.dt).astype(jnp.int32)
+        poisson = schedule.switch_now(info["rng"], tick, float(cfg.switch_rate_hz), self.dt)
+        switch = (crossed | poisson) & ~info["command_fixed"]
+        sched = {k: info[k] for k in schedule.schedule_init(info["command"])}
+        return schedule.schedule_step(
+            sched, info["command"], fresh, switch, t0, t1, float(cfg.ramp_s)
+        )
+
+    def _perceive(self, rng, data, hobs, line, info):
+        """(perceived HZDObservation, line with the truth ``hobs`` pushed) at ``data.time``."""
+        step_i = jnp.round(data.time / self.physics_dt).astype(jnp.int32)
+        delay_steps = info.get("obs_delay_steps", 0)
+        return perception.perceive(rng, step_i, line, delay_steps, hobs, self._config.observation)
+
+    def _perceived(self, rng, data, hobs, line, info) -> hzd.HZDObservation:
+        """What the controller's next substep will read (the truth when perception is off):
+        the same delay and the same noise draw, without keeping the push."""
+        if not perception.enabled(self._config.observation):
+            return hobs
+        return self._perceive(rng, data, hobs, line, info)[0]
+
+    def _robust_info(self, rng: jax.Array, cmd: jax.Array, hobs: hzd.HZDObservation) -> dict:
+        """The ``info`` entries of the command schedule and the perception, when on."""
+        info = schedule.schedule_init(cmd) if schedule.enabled(self._config.command) else {}
+        obs_cfg = self._config.observation
+        if perception.delayed(obs_cfg):
+            info["obs_line"] = perception.perception_init(hobs, obs_cfg, self.physics_dt)
+            info["obs_delay_steps"] = perception.sample_delay_steps(rng, obs_cfg, self.physics_dt)
+        return info
 
     def _observation(self, hobs: hzd.HZDObservation, cs: hzd.HZDState) -> jax.Array:
         return pol.policy_observation(hobs, cs, bool(self._config.policy.mirror_observation))

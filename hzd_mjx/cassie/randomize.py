@@ -6,7 +6,8 @@
 
 Ranges (defaults after osudrl apex and MuJoCo Playground):
 foot friction U(0.5, 1.2); every link mass ×U(0.9, 1.1); joint damping ×U(0.8, 1.2); shin
-and heel spring stiffness ×U(0.9, 1.1). Inertias scale with their link's mass. ``enabled``
+and heel spring stiffness ×U(0.9, 1.1); actuator strength (each motor's gear, so its
+torque and torque limit) ×U(1, 1), i.e. off. Inertias scale with their link's mass. ``enabled``
 tells a trainer whether to randomise; the functions here randomise whenever called.
 """
 
@@ -19,8 +20,23 @@ from mujoco import mjx
 
 from hzd_mjx.cassie import constants as c
 
-RANGE_KEYS = ("friction_range", "mass_scale_range", "damping_scale_range", "spring_scale_range")
+RANGE_KEYS = (
+    "friction_range",
+    "mass_scale_range",
+    "damping_scale_range",
+    "spring_scale_range",
+    "actuator_strength_range",
+)
 RANDOMIZED_FIELDS = ("geom_friction", "body_mass", "body_inertia", "dof_damping", "jnt_stiffness")
+#: Drawn only when ``actuator_strength_range`` is not (1, 1): at the default the draws, the
+#: fields and Brax's in_axes stay exactly those of before the key existed.
+ACTUATOR_FIELD = "actuator_gear"
+
+
+def randomized_field_names(cfg: ml_collections.ConfigDict) -> tuple[str, ...]:
+    """The model fields a draw under ``cfg`` replaces."""
+    extra = (ACTUATOR_FIELD,) if tuple(cfg.actuator_strength_range) != (1.0, 1.0) else ()
+    return RANDOMIZED_FIELDS + extra
 
 
 def default_config() -> ml_collections.ConfigDict:
@@ -31,6 +47,7 @@ def default_config() -> ml_collections.ConfigDict:
     cfg.mass_scale_range = (0.9, 1.1)
     cfg.damping_scale_range = (0.8, 1.2)
     cfg.spring_scale_range = (0.9, 1.1)
+    cfg.actuator_strength_range = (1.0, 1.0)
     return cfg
 
 
@@ -56,7 +73,7 @@ def randomized_fields(
     config: ml_collections.ConfigDict | None = None,
     foot_geom_ids: np.ndarray | None = None,
 ) -> dict:
-    """One random draw of the randomised model fields, {name: array} (`RANDOMIZED_FIELDS`);
+    """One random draw of the randomised model fields, {name: array} (`randomized_field_names`);
     apply with ``model.tree_replace(fields)``. Pure and jittable in ``key``; ``model``'s
     index fields (geom_contype, jnt_qposadr) must be concrete."""
     cfg = default_config() if config is None else config
@@ -85,13 +102,25 @@ def randomized_fields(
         minval=cfg.spring_scale_range[0],
         maxval=cfg.spring_scale_range[1],
     )
-    return {
+    fields = {
         "geom_friction": friction,
         "body_mass": model.body_mass * mass_scale,
         "body_inertia": model.body_inertia * mass_scale[:, None],  # same density change
         "dof_damping": damping,
         "jnt_stiffness": model.jnt_stiffness.at[spring_joints].multiply(scale),
     }
+    if ACTUATOR_FIELD in randomized_field_names(cfg):
+        # One scale per motor on its gear: the torque for a given ctrl and, as ctrlrange is
+        # in ctrl units, the torque limit too (a weaker or stronger motor). Its own key
+        # folded in, so the draws above are unchanged.
+        strength = jax.random.uniform(
+            jax.random.fold_in(key, 4),
+            (model.nu,),
+            minval=cfg.actuator_strength_range[0],
+            maxval=cfg.actuator_strength_range[1],
+        )
+        fields[ACTUATOR_FIELD] = model.actuator_gear.at[:, 0].multiply(strength)
+    return fields
 
 
 def make_randomization_fn(
@@ -125,5 +154,5 @@ def brax_randomization_fn(
     # every other leaf B times).
     batched = sys.tree_replace(jax.vmap(lambda k: randomized_fields(sys, k, cfg))(rng))
     in_axes = jax.tree.map(lambda _: None, sys)
-    in_axes = in_axes.tree_replace({name: 0 for name in RANDOMIZED_FIELDS})
+    in_axes = in_axes.tree_replace({name: 0 for name in randomized_field_names(cfg)})
     return batched, in_axes

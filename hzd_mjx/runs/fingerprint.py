@@ -20,6 +20,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from hzd_mjx.cassie import env as env_lib
+from hzd_mjx.cassie import perception
 from hzd_mjx.runs.overrides import flatten
 
 #: Keys that may change on --resume (they do not alter what has been computed so far).
@@ -27,7 +28,18 @@ RESUMABLE_KEYS = ("train.num_generations", "train.max_wall_time_s")
 #: Keys added after runs were already checkpointed, with the value that means what the
 #: code did before the key existed: left out of the fingerprint at that value, so an older
 #: run still resumes.
-ADDED_KEYS_OLD_BEHAVIOUR = {"train.episode_keys": "generation", "train.init_params": ""}
+ADDED_KEYS_OLD_BEHAVIOUR = {
+    "train.episode_keys": "generation",
+    "train.init_params": "",
+    # Issue 18, robust training: every one off at these values.
+    "env.command.switch_rate_hz": 0.0,
+    "env.command.ramp_s": 0.0,
+    "env.push.duration_range_s": (),
+    "env.randomize.actuator_strength_range": (1.0, 1.0),
+    **{
+        f"env.observation.{k}": v for k, v in flatten(perception.default_config().to_dict()).items()
+    },
+}
 #: The key the domain-randomisation switch had before the ``env.randomize`` section.
 OLD_RANDOMIZE_SWITCH = "train.domain_randomization"
 
@@ -37,19 +49,37 @@ def _plain(config: Mapping[str, Any]) -> dict:
     return json.loads(json.dumps(config, default=str))
 
 
+def _pop(tree: dict, key: str, unless_not=None, *, always: bool = False) -> None:
+    """Remove dotted ``key`` from nested dict ``tree`` if it is absent, ``always``, or
+    equal to ``unless_not``; sections left empty by the removal go too."""
+    *sections, leaf = key.split(".")
+    path = [tree]
+    for name in sections:
+        node = path[-1].get(name)
+        if not isinstance(node, dict):
+            return
+        path.append(node)
+    if leaf in path[-1] and (always or path[-1][leaf] == _plain(unless_not)):
+        del path[-1][leaf]
+        for parent, name in zip(reversed(path[:-1]), reversed(sections), strict=True):
+            if parent[name]:
+                break
+            del parent[name]
+
+
 def fingerprinted(cfg_dict: Mapping[str, Any]) -> dict:
     """The part of a resolved config (nested dict) that must match for a resume."""
     out = _plain(cfg_dict)
     for key in RESUMABLE_KEYS:
-        section, leaf = key.split(".")
-        out.get(section, {}).pop(leaf, None)
+        _pop(out, key, always=True)
     for key, old in ADDED_KEYS_OLD_BEHAVIOUR.items():
-        section, leaf = key.split(".")
-        if out.get(section, {}).get(leaf, old) == old:
-            out.get(section, {}).pop(leaf, None)
+        _pop(out, key, old)
     randomize = out.get("env", {}).get("randomize")
     if randomize is not None:
-        default = _plain(env_lib.default_config().randomize.to_dict())
+        default = {"env": {"randomize": _plain(env_lib.default_config().randomize.to_dict())}}
+        for key, old in ADDED_KEYS_OLD_BEHAVIOUR.items():
+            _pop(default, key, old)
+        default = default["env"]["randomize"]
         rest = {k: v for k, v in randomize.items() if k != "enabled"}
         if rest == {k: v for k, v in default.items() if k != "enabled"}:
             out["env"].pop("randomize")
