@@ -220,3 +220,13 @@ def test_new_keys_validated_recorded_and_off_for_old_fingerprints():
             fast_old["env"][key] = {k: v for k, v in fast["env"][key].items() if k != value}
         assert config_fingerprint(fingerprinted(fast_old)) == config_fingerprint(old)
     assert config_fingerprint(fingerprinted(stored)) != config_fingerprint(old)
+
+
+@pytest.mark.timeout(60)
+def test_undisturbed_config_turns_the_deployment_keys_off():
+    cfg = build_config("robust", []).env
+    calm = env_lib.undisturbed_config(cfg)
+    assert calm.command.switch_rate_hz == 0.0 and calm.push.probability == 0.0
+    assert not perception.enabled(calm.observation) and not schedule.enabled(calm.command)
+    assert perception.enabled(cfg.observation) and cfg.push.probability == 0.5  # a copy
+    assert calm.randomize.actuator_strength_range == cfg.randomize.actuator_strength_range

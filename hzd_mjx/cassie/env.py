@@ -42,7 +42,14 @@ from hzd_mjx.cassie.rewards import REWARD_TERMS
 from hzd_mjx.hzd import controller as hzd
 from hzd_mjx.runs.overrides import apply_overrides
 
-__all__ = ["METRICS", "REWARD_TERMS", "CassieWalk", "default_config", "make_env"]
+__all__ = [
+    "METRICS",
+    "REWARD_TERMS",
+    "CassieWalk",
+    "default_config",
+    "make_env",
+    "undisturbed_config",
+]
 
 #: The per-tick `state.metrics` (see the module docstring), zero at reset.
 METRICS = (
@@ -85,6 +92,18 @@ def validate_config(cfg: ml_collections.ConfigDict) -> None:
     rewards.validate_config(cfg.reward)
     randomize_lib.validate_config(cfg.randomize)
     perception.validate_config(cfg.observation)
+
+
+def undisturbed_config(cfg: ml_collections.ConfigDict) -> ml_collections.ConfigDict:
+    """A copy of ``cfg`` without what a deployment brings (issue 18): no Poisson command
+    switches or ramps, no push, the true observation. For an evaluation that should stay
+    comparable with runs trained without them (the in-training tracking check)."""
+    out = cfg.copy_and_resolve_references()
+    out.command.switch_rate_hz = 0.0
+    out.command.ramp_s = 0.0
+    out.push.probability = 0.0
+    out.observation = perception.default_config()
+    return out
 
 
 class CassieWalk(Env):
