@@ -1,6 +1,7 @@
 """Evaluate a trained policy: the paper's three results, in MJX and in C MuJoCo (sim-to-sim).
 
     python -m hzd_mjx.evaluate RUN_DIR [--engines mjx mujoco_full] [--quick] [--video]
+                                       [--robustness]
     python -m hzd_mjx.evaluate --nominal OUT_DIR      # the untrained nominal gait
 
 RUN_DIR holds `params.npz` and `config.json` (a training run or `experiments/<name>/`).
@@ -8,7 +9,10 @@ Engines: `mjx` is the MJX training model (feet-only contacts, 2 ms), stepped bat
 `mujoco_full` is C MuJoCo on the full-fidelity model (every link collision, PGS, 0.5 ms),
 with the same jitted policy + controller (`walking_controller`) called every 0.5 ms.
 The inputs are checked before anything is written. Writes RUN_DIR/evaluation.json and PNG
-plots (and walk.mp4 / walk.gif with --video). The library is `hzd_mjx.evaluation`.
+plots (and walk.mp4 / walk.gif with --video). `--robustness` adds, per engine, a
+`robustness` object (command steps, observation latency, pushes of every direction and
+duration: `evaluation.robustness`) and robustness_<engine>.png; with --quick it runs the
+tiny `QUICK_ROBUSTNESS`. The library is `hzd_mjx.evaluation`.
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ import json
 import sys
 from pathlib import Path
 
-from hzd_mjx.evaluation import engines, protocol
+from hzd_mjx.evaluation import engines, protocol, robustness
 from hzd_mjx.evaluation.inputs import EvalInputs, EvaluationInputError, load_inputs
 from hzd_mjx.evaluation.metrics import acceptance
 from hzd_mjx.runs.runner import export_generation_params
@@ -36,6 +40,11 @@ def _parser() -> argparse.ArgumentParser:
         "--engines", nargs="+", default=list(engines.ENGINES), choices=engines.ENGINES
     )
     parser.add_argument("--quick", action="store_true", help="short protocol (smoke test)")
+    parser.add_argument(
+        "--robustness",
+        action="store_true",
+        help="also run the robustness tests (command steps, latency, pushes) per engine",
+    )
     parser.add_argument(
         "--nominal",
         action="store_true",
@@ -103,6 +112,11 @@ def _report(summary: dict, names) -> None:
         )
 
 
+def _prefixed(engine: str):
+    """A log function that names the engine (the robustness tests log without it)."""
+    return lambda message: print(f"[{engine}] {message}", flush=True)
+
+
 def main(argv=None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
@@ -120,11 +134,18 @@ def main(argv=None) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
     proto = protocol.QUICK if args.quick else protocol.Protocol()
     summary: dict = {"protocol": dataclasses.asdict(proto), **_training(inputs, args.params)}
+    rproto = robustness.QUICK_ROBUSTNESS if args.quick else robustness.RobustnessProtocol()
+    if args.robustness:
+        summary["robustness_protocol"] = dataclasses.asdict(rproto)
     for engine in args.engines:
         res = protocol.evaluate_engine(
             engine, inputs.policy, proto, out_dir, lambda m: print(m, flush=True)
         )
         res["acceptance"] = acceptance(res)
+        if args.robustness:
+            res["robustness"] = robustness.evaluate_engine_robustness(
+                engine, inputs.policy, rproto, out_dir, _prefixed(engine)
+            )
         summary[engine] = res
     if args.video:
         try:

@@ -78,7 +78,8 @@ def delay_steps(delays_ms, timestep_s: float, batch: int) -> np.ndarray:
     ms = np.broadcast_to(np.asarray(delays_ms, np.float64), (batch,))
     if np.any(ms < 0) or not np.all(np.isfinite(ms)):
         raise ValueError(f"observation delays must be finite and >= 0 ms, got {ms}")
-    return np.floor(ms / (1e3 * timestep_s) + 0.5).astype(np.int32)
+    # 1e-9: a half step must round up although 1e3 * 0.002 is a hair above 2 in floats
+    return np.floor(ms / (1e3 * timestep_s) + 0.5 + 1e-9).astype(np.int32)
 
 
 def delayed(line, obs, steps):

@@ -59,3 +59,34 @@ def plot_push(t, vel, force, path, title) -> Path:
     ax.legend()
     ax.set_title(title)
     return save_figure(fig, path)
+
+
+def plot_robustness(rob: dict, path, title) -> Path:
+    """Three panels of a `robustness` object: settle time per command-step trial (s, a
+    fall or no settling drawn at the top, red), the latency sweep (fell or not per delay)
+    and `push_min_N` per push duration."""
+    fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
+    rows = rob["command_step"]
+    settle = np.array([r["settle_s"] for r in rows], float)
+    finite = np.isfinite(settle)
+    top = float(settle[finite].max()) * 1.1 if finite.any() else 1.0
+    x = np.arange(len(rows))
+    axes[0].bar(x[finite], settle[finite], color="tab:blue", label="settled")
+    axes[0].bar(x[~finite], np.full((~finite).sum(), top), color="tab:red", label="fell / never")
+    axes[0].set_xlabel("command-step trial")
+    axes[0].set_ylabel("settle time (s)")
+    axes[0].legend(fontsize=8)
+    sweep = rob["latency_sweep"]
+    d = [s["delay_ms"] for s in sweep]
+    axes[1].plot(d, [0 if s["fell"] else 1 for s in sweep], "o-")
+    axes[1].set_yticks([0, 1], ["fell", "walked"])
+    axes[1].set_xlabel("observation delay (ms)")
+    axes[1].set_title(f"latency_max_ms = {rob['latency_max_ms']:g}", fontsize=9)
+    durs = list(rob["push_min_N"])
+    axes[2].bar(durs, [rob["push_min_N"][k] for k in durs])
+    axes[2].set_xlabel("push duration (s)")
+    axes[2].set_ylabel("push_min_N (N)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.suptitle(title)
+    return save_figure(fig, path)
