@@ -21,6 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from hzd_mjx.cassie import env as env_lib
 from hzd_mjx.es.rollout import make_rollout_fn
 
 ERROR_METRICS = ("step_abs_error_vx_mps", "step_abs_error_vy_mps")
@@ -60,7 +61,14 @@ def make_tracking_eval_fn(env, spec, cfg) -> Callable:
     ``eval/worst_command_v{x,y}_mps``, ``eval/commands_within_tolerance`` and
     ``eval/meets_tracking`` (1 when no episode fell and the worst error is at most
     `tracking_tolerance_mps`).
+
+    The episodes run on the undisturbed task (`env_lib.undisturbed_config`: no command
+    switches or ramps, no pushes, the true observation), so the time-to-walk signal of a
+    run trained with disturbances compares with one trained without.
     """
+    undisturbed = env_lib.undisturbed_config(env.config)
+    if undisturbed.to_dict() != env.config.to_dict():
+        env = env_lib.CassieWalk(undisturbed)
     commands = jnp.asarray(np.array(cfg.eval_commands, np.float32))
     length = int(cfg.eval_episode_length_ticks)
     rollout = make_rollout_fn(
