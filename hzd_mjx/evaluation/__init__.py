@@ -4,6 +4,8 @@
   full-fidelity model), both stepping `hzd_mjx.walking_controller`;
 * `metrics`: tracking errors, limit cycle, largest push survived, acceptance;
 * `protocol`: `Protocol` (durations, commands, forces), `QUICK`, `evaluate_engine`;
+* `robustness`: command steps, observation latency and pushes of every direction and
+  duration (`RobustnessProtocol`, `QUICK_ROBUSTNESS`, `evaluate_robustness`);
 * `inputs`: the run directory, config and parameters, checked before anything is written;
 * `plots`: the evaluation's figures.
 
@@ -28,18 +30,26 @@ from hzd_mjx.evaluation.metrics import (
     tracking_summary,
 )
 from hzd_mjx.evaluation.protocol import QUICK, Protocol, evaluate_engine, run_tracking
+from hzd_mjx.evaluation.robustness import (
+    QUICK_ROBUSTNESS,
+    RobustnessProtocol,
+    evaluate_robustness,
+)
 
 __all__ = [
     "ENGINES",
     "QUICK",
+    "QUICK_ROBUSTNESS",
     "CMujocoEngine",
     "EvalInputs",
     "EvalPolicy",
     "EvaluationInputError",
     "MJXEngine",
     "Protocol",
+    "RobustnessProtocol",
     "acceptance",
     "evaluate_engine",
+    "evaluate_robustness",
     "largest_survived",
     "limit_cycle_metrics",
     "load_inputs",

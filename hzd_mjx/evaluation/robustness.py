@@ -19,9 +19,9 @@ below, `QUICK_ROBUSTNESS` for tests):
    up to `push_max_N` (assumes survival is monotone in the force); `push_min_N` is its
    minimum over trials, per duration.
 
-Episodes start at the home keyframe. The MJX engine runs each sweep step as one batch; C
-MuJoCo runs them one at a time (the latency sweep stops at its first fall). Measured cost
-on 2 CPU cores (nominal gait): see `RobustnessProtocol`.
+Episodes start at the home keyframe. The MJX engine runs each sweep step as one batch
+(5 compilations in all); C MuJoCo runs them one at a time (the latency sweep stops at its
+first fall, a fallen episode at its fall). Cost: see `RobustnessProtocol`.
 """
 
 from __future__ import annotations
@@ -41,9 +41,15 @@ from hzd_mjx.evaluation.plots import plot_robustness
 class RobustnessProtocol:
     """Commands (m/s), durations (s), delays (ms) and forces (N) of the three tests.
 
-    Cost of the default, per engine: 40 command-step trials of ~11 s, up to 2 x 13
-    latency episodes of 20 s, 2 x 8 x 2 x 3 = 96 push trials x 6 bisection rounds of
-    ~8 s (the MJX engine: 1 + 1 + 6 batches).
+    Size of the default, per engine: 40 command-step trials of ~10.5 s; up to 2 x 13
+    (full model; MJX 2 x 16) latency episodes of 20 s; 2 x 8 x 2 x 3 = 96 push trials of
+    ~7.5 s x 6 bisection rounds (MJX: 1 + 1 + 1 + 1 + 6 batches). Measured on 2 shared
+    CPU cores, shipped policy (experiments/paper_h200_tracking_23min): the full model
+    steps about 2.4 simulated s per wall s, so its command steps took 184 s and its
+    latency sweep 57 s (it fell at 5 ms) and the 32 push trials of one duration (0.5 s)
+    527 s, so about 26 min for the three durations and 30 min for the whole default.
+    `QUICK_ROBUSTNESS` took 14 s in the full model and 144 s in MJX (almost all of it
+    the 5 compilations).
     """
 
     step_commands: tuple = ((0.25, 0.0), (-0.5, -0.3), (-0.5, 0.3), (1.0, -0.3), (1.0, 0.3))
