@@ -68,6 +68,7 @@ def test_command_steps_on_the_fake_engine():
         assert min(abs(r["phase"] - p) for p in FAKE.step_phases) < 1 / PERIOD + 1e-9
         # ... and the first step end after the switch is already on the new command
         assert 0 < r["settle_s"] <= PERIOD * DT
+        assert not r["fell_before_switch"]
     assert out["command_step_settle_max_s"] == max(r["settle_s"] for r in out["command_step"])
 
 
@@ -127,6 +128,7 @@ def test_quick_robustness_in_the_full_model(nominal, tmp_path):
     assert out["command_step_trials"] == 4
     # the nominal gait steps between 0 and 0.5 m/s without falling in 1 s
     assert out["command_step_falls"] == 0
+    assert not any(r["fell_before_switch"] for r in out["command_step"])
     assert [s["delay_ms"] for s in out["latency_sweep"]][:2] == [0.0, 5.0]
     assert out["latency_max_ms"] in (0.0, 5.0, 10.0)
     # 400 N for 0.1 s is on the grid; whatever survived is a multiple of 100 N ...

@@ -161,6 +161,8 @@ def run_command_steps(sim, proto: RobustnessProtocol, dt: float) -> dict:
                 "to_mps": list(b),
                 "phase": float(r["phase"][k - 1]),
                 "fell": bool(r["fallen"][-1]),
+                # fell on the first command already (its phase is then meaningless)
+                "fell_before_switch": bool(r["fallen"][k - 1]),
                 "settle_s": settle_time(r, k, b, proto.settle_tolerance_mps, dt),
             }
         )
