@@ -295,11 +295,26 @@ class HZDController(NamedTuple):
     step: Callable[..., tuple[jax.Array, HZDState]]
 
 
-def make_hzd_controller(
-    config: ml_collections.ConfigDict | None = None,
-) -> HZDController:
-    """Build the :class:`HZDController` ``(init, step)`` for the settings in ``config`` (see
-    :func:`default_config`); unpacks as ``init_fn, step_fn``."""
+class StepClock(NamedTuple):
+    """The walking-step bookkeeping of the controller, without the gait: phase, stance,
+    touchdown switches, the step averages and the velocity filter.
+
+    init(obs: HZDObservation, stance=0) -> HZDState
+    advance(state: HZDState, obs: HZDObservation) -> HZDState (one substep)
+
+    It needs no HZDParams, so a policy that outputs something else (an end-to-end joint
+    policy) can keep the same steps and step-averaged velocities that the evaluation
+    measures.
+    """
+
+    init: Callable[..., HZDState]
+    advance: Callable[..., HZDState]
+
+
+def make_step_clock(config: ml_collections.ConfigDict | None = None) -> StepClock:
+    """The :class:`StepClock` of the settings in ``config`` (`default_config`: ``dt_s``,
+    ``step_duration_s``, ``min_switch_phase``, ``touchdown_height_m``, ``lift_height_m``,
+    ``velocity_filter_s``)."""
     cfg = default_config() if config is None else config
     dt = float(cfg.dt_s)
     period = float(cfg.step_duration_s)
@@ -307,13 +322,6 @@ def make_hzd_controller(
         raise ValueError(
             f"need 0 < dt_s < step_duration_s, got dt_s={dt}, step_duration_s={period}"
         )
-    kp_leg = np.asarray(cfg.kp, np.float32)
-    kd_leg = np.asarray(cfg.kd, np.float32)
-    if kp_leg.shape != (5,) or kd_leg.shape != (5,):
-        raise ValueError("kp and kd must each have 5 entries (hip roll, yaw, pitch, knee, foot)")
-    kp_both = jnp.asarray(np.concatenate([kp_leg, kp_leg]))
-    kd_both = jnp.asarray(np.concatenate([kd_leg, kd_leg]))
-    torque_limit = jnp.asarray(c.JOINT_TORQUE_LIMIT_NM, jnp.float32)
     filter_alpha = dt / (float(cfg.velocity_filter_s) + dt)
     min_phase = float(cfg.min_switch_phase)
     td_height = float(cfg.touchdown_height_m)
@@ -338,7 +346,7 @@ def make_hzd_controller(
             swing_lifted=jnp.zeros((), bool),
         )
 
-    def _advance(state: HZDState, obs: HZDObservation) -> HZDState:
+    def advance(state: HZDState, obs: HZDObservation) -> HZDState:
         err = obs.velocity - obs.command
         time = state.time_in_step_s + dt
         phase = time / period
@@ -368,8 +376,26 @@ def make_hzd_controller(
             swing_lifted=lifted & ~switch,
         )
 
+    return StepClock(init=init_fn, advance=advance)
+
+
+def make_hzd_controller(
+    config: ml_collections.ConfigDict | None = None,
+) -> HZDController:
+    """Build the :class:`HZDController` ``(init, step)`` for the settings in ``config`` (see
+    :func:`default_config`); unpacks as ``init_fn, step_fn``."""
+    cfg = default_config() if config is None else config
+    clock = make_step_clock(cfg)
+    kp_leg = np.asarray(cfg.kp, np.float32)
+    kd_leg = np.asarray(cfg.kd, np.float32)
+    if kp_leg.shape != (5,) or kd_leg.shape != (5,):
+        raise ValueError("kp and kd must each have 5 entries (hip roll, yaw, pitch, knee, foot)")
+    kp_both = jnp.asarray(np.concatenate([kp_leg, kp_leg]))
+    kd_both = jnp.asarray(np.concatenate([kd_leg, kd_leg]))
+    torque_limit = jnp.asarray(c.JOINT_TORQUE_LIMIT_NM, jnp.float32)
+
     def step_fn(params: HZDParams, state: HZDState, obs: HZDObservation):
-        state = _advance(state, obs)
+        state = clock.advance(state, obs)
         q_target, qd_target = desired_joints(params, state, obs, cfg)
         is_left = state.stance == LEFT
         foot_scale = jnp.ones(10).at[4].set(jnp.where(is_left, cfg.stance_foot_kp_scale, 1.0))
@@ -381,4 +407,4 @@ def make_hzd_controller(
         )
         return torque, state
 
-    return HZDController(init=init_fn, step=step_fn)
+    return HZDController(init=clock.init, step=step_fn)
