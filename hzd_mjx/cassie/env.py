@@ -4,6 +4,8 @@ One `step` is one control tick (`config.control_dt_s`): `n_substeps` physics ste
 `lax.scan`, the HZD torque recomputed at every substep from the current joint state.
 `reset` and `step` use `self.sys` (the mjx.Model; Brax's domain-randomisation wrapper
 swaps it); `reset_with_model` / `step_with_model` are the same with the model passed in.
+The model, schedules, perception and tracking metrics are `cassie.task.CassieTask`'s,
+shared with the end-to-end task of `hzd_mjx.e2e`.
 
 Action: the policy's 45 sigmoid outputs, in [0, 1] (`action_range="unit"`) or [-1, 1]
 (`"symmetric"`, for Brax's tanh policies); decoded by `policy.decode_outputs` into
@@ -28,17 +30,16 @@ when one ended, else 0), from which a rollout gets the steady-state tracking err
 import jax
 import jax.numpy as jnp
 import ml_collections
-import numpy as np
-from brax.envs.base import Env, State
+from brax.envs.base import State
 from mujoco import mjx
 
 from hzd_mjx import policy as pol
 from hzd_mjx import walking_controller as wc
-from hzd_mjx.cassie import commands, perception, rewards, schedule, sensors, termination
+from hzd_mjx.cassie import commands, perception, rewards, termination
 from hzd_mjx.cassie import constants as c
 from hzd_mjx.cassie import randomize as randomize_lib
-from hzd_mjx.cassie.model import load_mj_model
 from hzd_mjx.cassie.rewards import REWARD_TERMS
+from hzd_mjx.cassie.task import CassieTask, keep_finite
 from hzd_mjx.hzd import controller as hzd
 from hzd_mjx.runs.overrides import apply_overrides
 
@@ -102,64 +103,27 @@ def undisturbed_config(cfg: ml_collections.ConfigDict) -> ml_collections.ConfigD
     out.command.switch_rate_hz = 0.0
     out.command.ramp_s = 0.0
     out.push.probability = 0.0
-    out.observation = perception.default_config()
+    if "observation" in out:  # tasks without a perception model keep the truth anyway
+        out.observation = perception.default_config()
     return out
 
 
-class CassieWalk(Env):
+class CassieWalk(CassieTask):
     """Cassie walking on flat ground under the HZD controller (Brax `Env` interface)."""
 
     def __init__(self, config: ml_collections.ConfigDict | None = None):
         cfg = default_config() if config is None else config
         validate_config(cfg)
-        self._config = cfg
-        self.mj_model = load_mj_model(cfg.model_variant, path=cfg.model_path or None)
-        self._sys = mjx.put_model(self.mj_model)
-        dt = float(self.mj_model.opt.timestep)
-        n_sub = cfg.control_dt_s / dt
-        if abs(n_sub - round(n_sub)) > 1e-6 or round(n_sub) < 1:
-            raise ValueError(
-                f"control_dt_s={cfg.control_dt_s} is not a whole number of model timesteps ({dt})"
-            )
-        self.n_substeps = int(round(n_sub))
-        self.physics_dt = dt
+        super().__init__(cfg)
         ctrl_cfg = cfg.controller.copy_and_resolve_references()
         with ctrl_cfg.unlocked():
-            ctrl_cfg.dt_s = dt
+            ctrl_cfg.dt_s = self.physics_dt
         self._ctrl_init, self._ctrl_step = hzd.make_hzd_controller(ctrl_cfg)
         self.bezier_degree = int(ctrl_cfg.bezier_degree)
         self.output_scaling = pol.output_scaling_from_config(cfg.policy, self.bezier_degree)
-        self._home_qpos = jnp.asarray(self.mj_model.key(c.HOME_KEYFRAME).qpos, jnp.float32)
-        #: Site ids of the toe and heel points (`constants.SOLE_SITES`) and the foot points.
-        self.sole_site_ids = np.array([self.mj_model.site(n).id for n in c.SOLE_SITES])
-        self.foot_site_ids = np.array([self.mj_model.site(n).id for n in c.FOOT_SITES])
-        self.pelvis_body_id = self.mj_model.body(c.PELVIS_BODY).id
-        #: Motor gear ratios [10]: ctrl = joint torque / gear.
-        self.motor_gear = jnp.asarray(c.MOTOR_GEAR, jnp.float32)
         self._weights = rewards.weights(cfg.reward)
-        self._resample_times = jnp.asarray(
-            sorted(cfg.command.resample_times_s) or [1e9], jnp.float32
-        )
 
     # ----------------------------------------------------------------- Brax API
-    @property
-    def sys(self) -> mjx.Model:
-        """The MJX model that `reset` and `step` simulate (settable, as Brax wrappers do)."""
-        return self._sys
-
-    @sys.setter
-    def sys(self, model: mjx.Model) -> None:
-        self._sys = model
-
-    @property
-    def config(self) -> ml_collections.ConfigDict:
-        return self._config
-
-    @property
-    def dt(self) -> float:
-        """Control tick (s)."""
-        return float(self._config.control_dt_s)
-
     @property
     def observation_size(self) -> int:
         return pol.NUM_OBS
@@ -168,42 +132,13 @@ class CassieWalk(Env):
     def action_size(self) -> int:
         return pol.num_outputs(self.bezier_degree)
 
-    @property
-    def backend(self) -> str:
-        return "mjx"
-
-    def reset(self, rng: jax.Array) -> State:
-        return self.reset_with_model(self.sys, rng)
-
-    def reset_with_command(self, rng: jax.Array, command: jax.Array) -> State:
-        """`reset` with a fixed command [2] (m/s) held for the whole episode."""
-        return self.reset_with_model(self.sys, rng, command)
-
-    def step(self, state: State, action: jax.Array) -> State:
-        return self.step_with_model(self.sys, state, action)
-
-    # ------------------------------------------------------------ with a model
-    def sample_command(self, rng: jax.Array) -> jax.Array:
-        """Uniform command [2] (m/s) in the configured ranges; zero with zero_probability."""
-        return commands.sample_command(rng, self._config.command)
-
-    def validate_command(self, command) -> np.ndarray:
-        """Host-side check of a fixed command [2] (m/s); raises ValueError outside the ranges."""
-        return commands.validate_command(command, self._config.command)
-
-    def sample_push(self, rng: jax.Array) -> dict:
-        """Push schedule: force [3] (N, horizontal, random direction), start and end (s)."""
-        return commands.sample_push(rng, self._config.push)
-
     def reset_with_model(
         self, model: mjx.Model, rng: jax.Array, command: jax.Array | None = None
     ) -> State:
         """Standing at `home`, a sampled command (or a given one, then held for the whole
         episode: `command.resample_times_s` does not apply), a sampled push schedule."""
         rng, k_cmd, k_push = jax.random.split(rng, 3)
-        data = mjx.make_data(model)
-        data = data.replace(qpos=self._home_qpos, qvel=jnp.zeros(c.NV, jnp.float32))
-        data = mjx.forward(model, data)
+        data = self._home_data(model)
         cmd = self.sample_command(k_cmd) if command is None else jnp.asarray(command, jnp.float32)
         hobs = self.hzd_observation(data, cmd)
         ctrl_state = self._ctrl_init(hobs)
@@ -235,15 +170,11 @@ class CassieWalk(Env):
         )
 
         finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
-        data = jax.tree.map(
-            lambda new, old: jnp.where(finite, new, old), data, state.pipeline_state
-        )
-        cs = jax.tree.map(lambda new, old: jnp.where(finite, new, old), cs, info["ctrl_state"])
+        data = keep_finite(finite, data, state.pipeline_state)
+        cs = keep_finite(finite, cs, info["ctrl_state"])
         hobs = self.hzd_observation(data, cmd)
         if line is not None:
-            line = jax.tree.map(
-                lambda new, old: jnp.where(finite, new, old), line, info["obs_line"]
-            )
+            line = keep_finite(finite, line, info["obs_line"])
             sched["obs_line"] = line
         # The policy sees what the controller will see at the next substep (delayed, noisy);
         # the reward and the termination the truth.
@@ -289,12 +220,6 @@ class CassieWalk(Env):
         action = jnp.clip(jnp.nan_to_num(action, nan=0.5), 0.0, 1.0)
         return pol.decode_outputs(action, self.output_scaling, self.bezier_degree)
 
-    def hzd_observation(self, data: mjx.Data, cmd: jax.Array) -> hzd.HZDObservation:
-        """What the HZD controller reads, from MJX data and a command [2] (m/s)."""
-        return sensors.hzd_observation(
-            data.qpos, data.qvel, data.site_xpos[self.sole_site_ids, 2], cmd
-        )
-
     def _physics_tick(self, model, data, info, latch: wc.Latch, cmd):
         """`n_substeps` physics steps under the held parameters and the push schedule.
         Returns (data, ctrl_state, any switch [] bool, Σ mean((τ / τ_max)²), the observation
@@ -307,12 +232,7 @@ class CassieWalk(Env):
             if perceived:
                 seen, line = self._perceive(info["rng"], data, seen, line, info)
             tau, cs = self._ctrl_step(latch.params, cs, seen)
-            t = data.time
-            push_on = (t >= info["push_start_s"]) & (t < info["push_end_s"])
-            xfrc = data.xfrc_applied.at[self.pelvis_body_id, :3].set(
-                jnp.where(push_on, info["push_force_N"], 0.0)
-            )
-            data = data.replace(ctrl=tau / self.motor_gear, xfrc_applied=xfrc)
+            data = self._push_force(data, info).replace(ctrl=tau / self.motor_gear)
             data = mjx.step(model, data)
             tau_sq = tau_sq + jnp.mean((tau / c.JOINT_TORQUE_LIMIT_NM) ** 2)
             return (data, cs, switched | cs.switched, tau_sq, line), None
@@ -320,58 +240,6 @@ class CassieWalk(Env):
         init = (data, info["ctrl_state"], jnp.zeros((), bool), jnp.zeros(()), info.get("obs_line"))
         out, _ = jax.lax.scan(substep, init, None, self.n_substeps)
         return out
-
-    @staticmethod
-    def _step_metrics(cs: hzd.HZDState, cs_before: hzd.HZDState, cmd: jax.Array) -> dict:
-        ended = cs.num_steps > cs_before.num_steps
-        err = jnp.where(ended, jnp.abs(cs.step_velocity - cmd), 0.0)
-        return {
-            "num_steps": cs.num_steps.astype(jnp.float32),
-            "velocity_error_mps": jnp.linalg.norm(cs.velocity_filtered - cmd),
-            "step_ended": ended.astype(jnp.float32),
-            "step_abs_error_vx_mps": err[0],
-            "step_abs_error_vy_mps": err[1],
-        }
-
-    def _next_command(self, info) -> tuple[jax.Array, dict]:
-        """(command [2] (m/s) of this tick, updated schedule entries of ``info``): a fresh
-        draw at the resample times, and with `schedule` on at Poisson switches, ramped."""
-        t0, t1 = info["time_s"], info["time_s"] + self.dt
-        crossed = jnp.any((self._resample_times > t0) & (self._resample_times <= t1))
-        fresh = self.sample_command(jax.random.fold_in(info["rng"], jnp.int32(t1 * 1000)))
-        cfg = self._config.command
-        if not schedule.enabled(cfg):
-            crossed = crossed & ~info["command_fixed"]
-            return jnp.where(crossed, fresh, info["command"]), {}
-        tick = jnp.round(t1 / self.dt).astype(jnp.int32)
-        poisson = schedule.switch_now(info["rng"], tick, float(cfg.switch_rate_hz), self.dt)
-        switch = (crossed | poisson) & ~info["command_fixed"]
-        sched = {k: info[k] for k in schedule.schedule_init(info["command"])}
-        return schedule.schedule_step(
-            sched, info["command"], fresh, switch, t0, t1, float(cfg.ramp_s)
-        )
-
-    def _perceive(self, rng, data, hobs, line, info):
-        """(perceived HZDObservation, line with the truth ``hobs`` pushed) at ``data.time``."""
-        step_i = jnp.round(data.time / self.physics_dt).astype(jnp.int32)
-        delay_steps = info.get("obs_delay_steps", 0)
-        return perception.perceive(rng, step_i, line, delay_steps, hobs, self._config.observation)
-
-    def _perceived(self, rng, data, hobs, line, info) -> hzd.HZDObservation:
-        """What the controller's next substep will read (the truth when perception is off):
-        the same delay and the same noise draw, without keeping the push."""
-        if not perception.enabled(self._config.observation):
-            return hobs
-        return self._perceive(rng, data, hobs, line, info)[0]
-
-    def _robust_info(self, rng: jax.Array, cmd: jax.Array, hobs: hzd.HZDObservation) -> dict:
-        """The ``info`` entries of the command schedule and the perception, when on."""
-        info = schedule.schedule_init(cmd) if schedule.enabled(self._config.command) else {}
-        obs_cfg = self._config.observation
-        if perception.delayed(obs_cfg):
-            info["obs_line"] = perception.perception_init(hobs, obs_cfg, self.physics_dt)
-            info["obs_delay_steps"] = perception.sample_delay_steps(rng, obs_cfg, self.physics_dt)
-        return info
 
     def _observation(self, hobs: hzd.HZDObservation, cs: hzd.HZDState) -> jax.Array:
         return pol.policy_observation(hobs, cs, bool(self._config.policy.mirror_observation))

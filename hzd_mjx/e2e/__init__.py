@@ -3,7 +3,9 @@ position targets for the 10 motors through a PD loop at 50 Hz, the MuJoCo Playgr
 joystick recipe, to compare with the HZD policy on the same task.
 
 `controller`: the deployable controller (`make_joystick_controller`, observation
-[`OBS_SIZE`], PD targets); `joystick`: the Brax `Env` `CassieJoystick` that steps through it.
+[`OBS_SIZE`], PD targets); `rewards`: Playground's biped joystick terms; `joystick`: the
+Brax `Env` `CassieJoystick` that steps through the controller (on `cassie.task.CassieTask`,
+the base it shares with the HZD task).
 """
 
 from hzd_mjx.e2e.controller import (
