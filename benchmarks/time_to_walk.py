@@ -65,8 +65,25 @@ def _seed_dir(out: Path, seed: int) -> Path:
 
 
 # ------------------------------------------------------------------------------ train
-def train_seed(out: Path, seed: int, args, confirmers: list) -> dict:
+def es_train_command(run_dir: Path, seed: int, args) -> list[str]:
+    """``python -m hzd_mjx.train`` of preset ``args.preset`` for one seed, capped."""
+    cmd = [sys.executable, "-m", "hzd_mjx.train", "--preset", args.preset]
+    cmd += ["--run-dir", str(run_dir), "--set", f"train.seed={seed}"]
+    # The training loop's own budget; process start-up and compilation come on top.
+    cmd += ["--set", f"train.max_wall_time_s={max(args.cap_s - args.startup_s, 1.0)}"]
+    for kv in args.set or []:
+        cmd += ["--set", kv]
+    return cmd
+
+
+def train_seed(out: Path, seed: int, args, confirmers: list, train_command=None) -> dict:
     """One seed in a fresh process, cold compilation cache; returns its timing record.
+
+    ``train_command(run_dir, seed, args) -> argv`` starts the trainer (default
+    `es_train_command`); any trainer that prints ``gen i/N`` progress lines (and ``MEETS``
+    on an evaluation that met the tracking bar) and writes ``metrics.jsonl`` rows with
+    ``eval/meets_tracking`` and candidate files ``params_gen<i>.npz`` (or ES checkpoints)
+    can be timed and confirmed.
 
     With ``args.confirm_jobs`` its candidates are judged while it trains (a `Confirmer`
     appended to `confirmers`, which are all polled at every output line); with
@@ -76,12 +93,7 @@ def train_seed(out: Path, seed: int, args, confirmers: list) -> dict:
         raise SystemExit(f"{run_dir} exists: pick another OUT or remove it")
     cache = tempfile.mkdtemp(prefix="ttw-jax-cache-")
     env = dict(os.environ, PYTHONUNBUFFERED="1", JAX_COMPILATION_CACHE_DIR=cache)
-    cmd = [sys.executable, "-m", "hzd_mjx.train", "--preset", args.preset]
-    cmd += ["--run-dir", str(run_dir), "--set", f"train.seed={seed}"]
-    # The training loop's own budget; process start-up and compilation come on top.
-    cmd += ["--set", f"train.max_wall_time_s={max(args.cap_s - args.startup_s, 1.0)}"]
-    for kv in args.set or []:
-        cmd += ["--set", kv]
+    cmd = (train_command or es_train_command)(run_dir, seed, args)
     print("$", " ".join(cmd), flush=True)
     t0 = time.perf_counter()
     proc = subprocess.Popen(
@@ -174,14 +186,27 @@ class Confirmer:
         """Candidates whose checkpoint has been written, not yet launched."""
         done = set(self.running) | set(self.judged) | set(self.failed)
         ckpt = self.run_dir / "checkpoints"
-        return [g for g in candidates(self.run_dir) if g not in done and (ckpt / str(g)).is_dir()]
+        return [
+            g
+            for g in candidates(self.run_dir)
+            if g not in done and ((ckpt / str(g)).is_dir() or self._params_file(g).is_file())
+        ]
+
+    def _params_file(self, generation: int) -> Path:
+        """A candidate's parameter file, where the trainer wrote one (PPO runs)."""
+        return self.run_dir / f"params_gen{generation}.npz"
 
     def passed(self) -> bool:
         return any(r["passes_mjx"] and r["passes_full"] for r in self.judged.values())
 
     def _launch(self, generation: int) -> None:
         cmd = [sys.executable, "-m", "hzd_mjx.evaluate", str(self.run_dir)]
-        cmd += ["--generation", str(generation)] + (["--quick"] if self.quick else [])
+        if (self.run_dir / "checkpoints" / str(generation)).is_dir():
+            cmd += ["--generation", str(generation)]
+        else:
+            params = self._params_file(generation)
+            cmd += ["--params", str(params), "--out-dir", str(self.run_dir / f"gen{generation}")]
+        cmd += ["--quick"] if self.quick else []
         if self.cores:
             cmd = ["taskset", "-c", self.cores] + cmd
         log = (self.run_dir / f"evaluate_gen{generation}.log").open("w")

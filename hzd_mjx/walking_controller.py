@@ -93,12 +93,17 @@ def make_walking_controller(
     unravel: Callable | None = None,
     normalizer: pol.ObservationNormalizer | None = None,
     mirror_observation: bool = True,
+    policy_fn: Callable | None = None,
 ):
     """Build the :class:`WalkingController` ``(init, step)``; defaults match `CassieWalk`'s
     default config (`mirror_observation`: the env's ``policy.mirror_observation``, see
     `policy.policy_observation`).
 
     step_fn(policy_params [5069], state, obs) -> (torque [10] N·m, state)
+
+    ``policy_fn(policy_params, x [12]) -> HZDParams`` replaces the paper's network (then
+    ``network``, ``unravel`` and ``normalizer`` are unused): any policy with the paper's
+    inputs and outputs, e.g. one trained by Brax's PPO (`hzd_mjx.ppo`).
     """
     cfg = (controller_config or hzd.default_config()).copy_and_resolve_references()
     with cfg.unlocked():
@@ -107,12 +112,16 @@ def make_walking_controller(
     degree = int(cfg.bezier_degree)
     if output_scaling is None:
         output_scaling = pol.output_scaling_from_config(pol.default_config(), degree)
-    network = network or pol.HZDPolicyNetwork(num_outputs=pol.num_outputs(degree))
-    if unravel is None:
-        _, unravel = pol.flatten_params(pol.init_params(jax.random.PRNGKey(0), network))
-    policy = pol.make_policy_fn(
-        network, output_scaling, normalizer or pol.default_observation_normalizer()
-    )
+    if policy_fn is None:
+        network = network or pol.HZDPolicyNetwork(num_outputs=pol.num_outputs(degree))
+        if unravel is None:
+            _, unravel = pol.flatten_params(pol.init_params(jax.random.PRNGKey(0), network))
+        policy = pol.make_policy_fn(
+            network, output_scaling, normalizer or pol.default_observation_normalizer()
+        )
+
+        def policy_fn(policy_params, x):
+            return policy(unravel(policy_params), x)
 
     def init_fn(obs: hzd.HZDObservation, stance=hzd.LEFT) -> WalkingState:
         return WalkingState(
@@ -123,7 +132,7 @@ def make_walking_controller(
 
     def step_fn(policy_params, state: WalkingState, obs: hzd.HZDObservation):
         x = pol.policy_observation(obs, state.hzd, mirror_observation)
-        fresh = policy(unravel(policy_params), x)
+        fresh = policy_fn(policy_params, x)
         latch = latch_take(state.latch, fresh, state.substep % tick_substeps == 0)
         torque, hstate = ctrl_step(latch.params, state.hzd, obs)
         return torque, WalkingState(hstate, latch_rearm(latch, hstate.switched), state.substep + 1)

@@ -53,9 +53,13 @@ def _reset_with_command(env, key, command):
 def make_tracking_eval_fn(env, spec, cfg) -> Callable:
     """evaluate(flat_params [D], key) -> metrics over the fixed `cfg.eval_commands`.
 
-    `cfg` is the `train` section. Metrics: ``eval/episode_reward``,
-    ``eval/episode_length_ticks``, ``eval/fall_rate``, ``eval/falls``,
-    ``eval/velocity_error_mps`` (tick mean of |filtered velocity - command|), the
+    `env`: `CassieWalk` or any env of the same interface (``reset_with_command``, the
+    step-clock metrics, a ``config`` with ``command`` and ``push`` sections: the joystick
+    task of `hzd_mjx.e2e`); `spec`: anything with ``apply(flat_params, obs) -> action``
+    (the ES `PolicySpec`, or a PPO policy). `cfg` is the `train` section (or any config with
+    ``eval_commands``, ``eval_episode_length_ticks`` and ``tracking_tolerance_mps``).
+    Metrics: ``eval/episode_reward``, ``eval/episode_length_ticks``, ``eval/fall_rate``,
+    ``eval/falls``, ``eval/velocity_error_mps`` (tick mean of |filtered velocity - command|), the
     steady-state error ``eval/tracking_error_max_mps`` (worst command and axis; per axis
     ``eval/tracking_error_max_v{x,y}_mps``), the worst command
     ``eval/worst_command_v{x,y}_mps``, ``eval/commands_within_tolerance`` and
@@ -68,7 +72,7 @@ def make_tracking_eval_fn(env, spec, cfg) -> Callable:
     """
     undisturbed = env_lib.undisturbed_config(env.config)
     if undisturbed.to_dict() != env.config.to_dict():
-        env = env_lib.CassieWalk(undisturbed)
+        env = type(env)(undisturbed)
     commands = jnp.asarray(np.array(cfg.eval_commands, np.float32))
     length = int(cfg.eval_episode_length_ticks)
     rollout = make_rollout_fn(

@@ -6,11 +6,16 @@ trainer's own loader, so an old run's keys are migrated the same way) and the pa
 training time (`lineage.params_provenance`). Every problem found here raises a ValueError
 (:class:`EvaluationInputError`, or the parameter loader's `CheckpointError`) whose message
 names the file and what is wrong with it.
+
+A run of `hzd_mjx.ppo.train` (its config.json names a ``method``) gives a
+`ppo.methods.PPOPolicy` on its method's env instead; the engines take either (``env``,
+``params``, ``controller(dt_s)``).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 
 from hzd_mjx.cassie.env import CassieWalk, default_config
@@ -58,6 +63,32 @@ def provenance(params_path: Path) -> dict:
         ) from err
 
 
+def _ppo_method(run_dir: Path) -> str | None:
+    """The ``method`` a PPO run's config.json names (None for an ES run or no config)."""
+    path = run_dir / "config.json"
+    try:
+        saved = json.loads(path.read_text()) if path.is_file() else {}
+    except (OSError, json.JSONDecodeError) as err:
+        raise EvaluationInputError(f"{path}: not valid JSON: {err}") from err
+    return saved.get("method") if isinstance(saved, dict) else None
+
+
+def _ppo_inputs(run_dir: Path, params_path: Path) -> EvalInputs:
+    """The inputs of a run of `hzd_mjx.ppo.train`: its method's env and PPO policy."""
+    # Imported here so that evaluating an ES run never loads Brax's PPO (nor the joystick
+    # task); hzd_mjx.ppo does not import the evaluation, so this hides no cycle.
+    from hzd_mjx.ppo import train as ppo_train
+
+    try:
+        cfg = ppo_train.load_config(run_dir)
+        template = ppo_train.make_policy(cfg)
+    except (TypeError, ValueError) as err:
+        raise EvaluationInputError(str(err)) from err
+    params, meta = load_params_portable(params_path, expected_dim=int(template.params.shape[0]))
+    policy = ppo_train.make_policy(cfg, params)
+    return EvalInputs(policy, params_path, meta, provenance(params_path))
+
+
 def load_inputs(run_dir: Path | None, params_path: Path | None = None) -> EvalInputs:
     """Everything `evaluate` needs, checked. `run_dir` None: the nominal gait (default
     config, all-zero network); `params_path` None: ``run_dir/params.npz``."""
@@ -67,6 +98,8 @@ def load_inputs(run_dir: Path | None, params_path: Path | None = None) -> EvalIn
     if not run_dir.is_dir():
         raise EvaluationInputError(f"run directory {run_dir} does not exist")
     params_path = Path(params_path) if params_path is not None else run_dir / "params.npz"
+    if _ppo_method(run_dir) is not None:
+        return _ppo_inputs(run_dir, params_path)
     env = run_env(run_dir) if (run_dir / "config.json").is_file() else CassieWalk()
     num_params = int(EvalPolicy(env).params.shape[0])
     # A missing, corrupt, misshapen or non-finite file is refused here, naming the file.

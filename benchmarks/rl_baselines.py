@@ -1,0 +1,255 @@
+"""HZD-ES against end-to-end PPO and HZD-PPO on the same task, GPU and wall budget (issue 19).
+
+    python -m benchmarks.rl_baselines train  OUT --budget-s 900 [--methods hzd_es ppo_mlp ppo_hzd]
+    python -m benchmarks.rl_baselines confirm OUT [--jobs 2]      # CPU
+    python -m benchmarks.rl_baselines final   OUT [--robustness]  # CPU
+    python -m benchmarks.rl_baselines report  OUT
+
+Methods (same Cassie MJX model, command ranges, pushes, randomisation and physics step:
+the task of the ES preset ``--preset``, default ``fast``):
+
+* ``hzd_es``: ``python -m hzd_mjx.train --preset fast`` (our ES, the paper's network);
+* ``ppo_mlp``: ``python -m hzd_mjx.ppo.train --method ppo_mlp`` (Brax's PPO, an MLP's joint
+  position targets through PD at 50 Hz, Playground-style rewards: `hzd_mjx.e2e`);
+* ``ppo_hzd``: ``python -m hzd_mjx.ppo.train --method ppo_hzd`` (Brax's PPO with the 45
+  HZD outputs as its action, the HZD controller in the loop).
+
+`train` runs each method for ``--budget-s`` of wall time in a fresh process with a cold
+compilation cache (`time_to_walk.train_seed`: every progress line timed from process
+start). Every in-training evaluation that met the tracking bar is a candidate; `confirm`
+judges them in order with `hzd_mjx.evaluate` in both simulators (the first that passes the
+whole acceptance is the method's time-to-walk), `final` evaluates each method's last
+policy (``params.npz``), and `report` writes
+``benchmarks/results/rl_baselines-<date>-<device>.json`` (``methods``: {hzd_es, ppo_mlp,
+ppo_hzd}, each with device, wall_budget_s, time_to_walk_s, physics_steps_to_walk,
+policy_parameters, and the final policy's ``mjx`` / ``mujoco_full`` results), the plot of
+the worst in-training tracking error against wall time and against physics steps, and a
+line in RESULTS.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+import subprocess
+import sys
+from datetime import date, datetime
+from pathlib import Path
+
+from benchmarks import time_to_walk as ttw
+
+METHODS = ("hzd_es", "ppo_mlp", "ppo_hzd")
+RESULT_KEYS = (
+    "falls",
+    "tracking_abs_error_max_mps",
+    "push_forward_max_N",
+    "push_backward_max_N",
+    "push_lateral_max_N",
+    "acceptance",
+    "robustness",
+)
+
+
+def method_dir(out: Path, method: str, seed: int = 0) -> Path:
+    return out / method / f"seed{seed}"
+
+
+def train_command(method: str):
+    """``train_command(run_dir, seed, args) -> argv`` for `time_to_walk.train_seed`."""
+
+    def command(run_dir: Path, seed: int, args) -> list[str]:
+        budget = max(args.budget_s - args.startup_s, 1.0)
+        if method == "hzd_es":
+            args.cap_s = args.budget_s  # es_train_command's cap
+            return ttw.es_train_command(run_dir, seed, args)
+        cmd = [sys.executable, "-m", "hzd_mjx.ppo.train", "--method", method]
+        cmd += ["--run-dir", str(run_dir), "--preset", args.preset]
+        cmd += ["--wall-budget-s", str(budget), "--set", f"ppo.seed={seed}"]
+        for kv in args.ppo_set or []:
+            cmd += ["--set", kv]
+        return cmd
+
+    return command
+
+
+def train(args) -> None:
+    confirmers: list = []
+    for method in args.methods:
+        out = args.out / method
+        out.mkdir(parents=True, exist_ok=True)
+        args.cap_s = args.budget_s
+        ttw.train_seed(out, args.seed, args, confirmers, train_command(method))
+    for c in confirmers:
+        c.wait(args.confirm_wait_s)
+
+
+def confirm(args) -> None:
+    for method in args.methods:
+        run_dir = method_dir(args.out, method, args.seed)
+        if (run_dir / "metrics.jsonl").is_file():
+            ttw.Confirmer(run_dir, args.jobs, args.quick).wait()
+
+
+def final(args) -> None:
+    """`hzd_mjx.evaluate` of each method's last policy (writes RUN/evaluation.json)."""
+    for method in args.methods:
+        run_dir = method_dir(args.out, method, args.seed)
+        if not (run_dir / "params.npz").is_file():
+            print(f"{method}: no params.npz in {run_dir}, skipped", flush=True)
+            continue
+        cmd = [sys.executable, "-m", "hzd_mjx.evaluate", str(run_dir)]
+        cmd += (["--quick"] if args.quick else []) + (["--robustness"] if args.robustness else [])
+        print("$", " ".join(cmd), flush=True)
+        subprocess.run(cmd, check=True)
+
+
+def _policy_parameters(run_dir: Path) -> int | None:
+    summary = run_dir / "summary.json"
+    if summary.is_file():
+        s = json.loads(summary.read_text())
+        if "policy_parameters" in s:
+            return int(s["policy_parameters"])
+    ev = run_dir / "params.npz"
+    if ev.is_file():
+        import numpy as np
+
+        with np.load(ev) as f:
+            return int(f["params"].shape[0])
+    return None
+
+
+def method_result(out: Path, method: str, seed: int, budget_s: float) -> dict:
+    run_dir = method_dir(out, method, seed)
+    r = ttw.seed_result(run_dir)
+    timing = json.loads((run_dir / ttw.TIMING_FILE).read_text())
+    ev_path = run_dir / "evaluation.json"
+    ev = json.loads(ev_path.read_text()) if ev_path.is_file() else {}
+    rows = ttw._metrics(run_dir)
+    physics = {int(m["generation"]): m.get("training/env_steps") for m in rows}
+    return {
+        "device": timing["device"],
+        "wall_budget_s": budget_s,
+        "time_to_walk_s": r["wall_s"],
+        "physics_steps_to_walk": r["physics_steps"],
+        "policy_parameters": _policy_parameters(run_dir),
+        "generation": r["generation"],
+        "judged": r["judged"],
+        "mjx": {k: ev["mjx"].get(k) for k in RESULT_KEYS} if "mjx" in ev else None,
+        "mujoco_full": {k: ev["mujoco_full"].get(k) for k in RESULT_KEYS}
+        if "mujoco_full" in ev
+        else None,
+        "curve": [dict(c, physics_steps=physics.get(c["generation"])) for c in r["curve"]],
+    }
+
+
+def plot(results: dict, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for method, r in results.items():
+        pts = [c for c in r["curve"] if c["wall_s"] is not None]
+        err = [min(c["tracking_error_max_mps"] or 1.0, 1.0) for c in pts]
+        axes[0].plot([c["wall_s"] for c in pts], err, marker="o", ms=3, label=method)
+        axes[1].plot([c["physics_steps"] or 0 for c in pts], err, marker="o", ms=3, label=method)
+    for ax in axes:
+        ax.axhline(ttw.ACCEPTANCE["tracking_mps"], color="k", lw=0.8, ls="--")
+        ax.set_ylim(0, 1.05)
+        ax.legend()
+    axes[0].set_xlabel("wall time from process start (s)")
+    axes[1].set_xlabel("physics steps")
+    axes[1].set_xscale("log")
+    axes[0].set_ylabel("worst steady-state error, in training (m/s; falls at 1)")
+    fig.suptitle("HZD-ES vs PPO: in-training tracking (dashed: the 0.1 m/s bar)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def report(args) -> Path:
+    results, budget = {}, args.budget_s
+    for method in METHODS:
+        run_dir = method_dir(args.out, method, args.seed)
+        if (run_dir / ttw.TIMING_FILE).is_file():
+            results[method] = method_result(args.out, method, args.seed, budget)
+    if not results:
+        raise SystemExit(f"no method runs under {args.out}")
+    first = next(iter(results.values()))
+    device = re.sub(r"[^A-Za-z0-9_.-]+", "_", first["device"])
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    ttw.RESULTS_DIR.mkdir(exist_ok=True)
+    png = plot(results, ttw.RESULTS_DIR / f"rl_baselines-{stamp}-{device}.png")
+    timing = json.loads((method_dir(args.out, next(iter(results))) / ttw.TIMING_FILE).read_text())
+    payload = {
+        "date": date.today().isoformat(),
+        "device": first["device"],
+        "versions": timing["versions"],
+        "seed": args.seed,
+        "acceptance": ttw.ACCEPTANCE,
+        "methods": results,
+        "plot": png.name,
+    }
+    path = ttw.RESULTS_DIR / f"rl_baselines-{stamp}-{device}.json"
+    path.write_text(json.dumps(payload, indent=2))
+
+    def fmt(r: dict) -> str:
+        t = r["time_to_walk_s"]
+        return f"{t:.0f} s" if t is not None and math.isfinite(t) else "no walk"
+
+    parts = ", ".join(f"{m} {fmt(r)}" for m, r in results.items())
+    line = (
+        f"- {payload['date']} `rl_baselines` on {first['device']} (jax "
+        f"{timing['versions']['jax']}, brax {timing['versions']['brax']}), seed {args.seed}, "
+        f"{budget:.0f} s budget each, cold cache: time to a policy passing in MJX and the "
+        f"full model: {parts} [{path.name}]\n"
+    )
+    with ttw.RESULTS_MD.open("a") as f:
+        f.write(line)
+    print(line, end="")
+    return path
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = p.add_subparsers(dest="cmd", required=True)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("out", type=Path)
+    common.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    common.add_argument("--seed", type=int, default=0)
+    common.add_argument("--budget-s", type=float, default=900.0, help="wall budget per method")
+    t = sub.add_parser("train", parents=[common], help="train each method (GPU)")
+    t.add_argument("--preset", default="fast", help="the ES preset (its env.* keys: the task)")
+    t.add_argument("--startup-s", type=float, default=20.0)
+    t.add_argument("--grace-s", type=float, default=60.0)
+    t.add_argument("--set", action="append", help="extra KEY=VALUE for hzd_es")
+    t.add_argument("--ppo-set", action="append", help="extra KEY=VALUE for the PPO methods")
+    t.add_argument("--confirm-jobs", type=int, default=0)
+    t.add_argument("--confirm-cores", default="")
+    t.add_argument("--confirm-wait-s", type=float, default=0.0)
+    c = sub.add_parser("confirm", parents=[common], help="judge candidates (CPU)")
+    c.add_argument("--jobs", type=int, default=1)
+    c.add_argument("--quick", action="store_true")
+    f = sub.add_parser("final", parents=[common], help="evaluate the last policies (CPU)")
+    f.add_argument("--quick", action="store_true")
+    f.add_argument("--robustness", action="store_true")
+    sub.add_parser("report", parents=[common], help="JSON, plot, RESULTS.md line")
+    args = p.parse_args(argv)
+    if args.cmd == "train":
+        args.stop_after_meets, args.stop_when_confirmed = 0, False
+        train(args)
+    elif args.cmd == "confirm":
+        confirm(args)
+    elif args.cmd == "final":
+        final(args)
+    else:
+        report(args)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,169 @@
+"""Brax's PPO on our tasks (`hzd_mjx.ppo`): the fresh auto-reset, configs and parameter
+files, and one tiny PPO run of `ppo_hzd` read back by the evaluator's input loader."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from brax.envs.base import Env, State
+
+from hzd_mjx.ppo import compat, methods, wrappers
+from hzd_mjx.ppo import train as ppo_train
+
+
+class _Counter(Env):
+    """A toy env: obs = ticks this episode, ``info['tag']`` drawn at reset; done at 3 ticks."""
+
+    def reset(self, rng):
+        tag = jax.random.uniform(rng)
+        info = {"ticks": jnp.zeros(()), "tag": tag, "rng": rng}
+        return State(None, jnp.zeros(1), jnp.zeros(()), jnp.zeros(()), {"m": jnp.zeros(())}, info)
+
+    def step(self, state, action):
+        ticks = state.info["ticks"] + 1
+        info = {**state.info, "ticks": ticks}
+        done = (ticks >= 3).astype(jnp.float32)
+        return state.replace(obs=ticks[None], done=done, info=info, metrics={"m": ticks})
+
+    @property
+    def observation_size(self):
+        return 1
+
+    @property
+    def action_size(self):
+        return 1
+
+    @property
+    def backend(self):
+        return "toy"
+
+
+@pytest.mark.timeout(120)
+def test_fresh_reset_starts_a_new_episode_info_included():
+    env = wrappers.wrap_for_training(_Counter(), episode_length=100)
+    state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(0), 2))
+    step = jax.jit(env.step)
+    tags = [np.asarray(state.info["tag"])]
+    for t in range(7):
+        state = step(state, jnp.zeros((2, 1)))
+        tags.append(np.asarray(state.info["tag"]))
+        if t in (2, 5):  # the tick that ended an episode returns the next one's start
+            assert np.all(np.asarray(state.done) == 1.0)
+            assert np.all(np.asarray(state.info["ticks"]) == 0)  # info reset, unlike Brax's
+            assert np.all(np.asarray(state.obs) == 0)
+            # the finished episode's metrics stay for PPO's logging
+            assert np.all(np.asarray(state.info["episode_metrics"]["m"]) == 1 + 2 + 3)
+        else:
+            assert np.all(np.asarray(state.done) == 0.0)
+    # every episode draws its own tag (Brax's reset would replay the first one)
+    assert len({float(x[0]) for x in tags}) == 3 and not np.allclose(tags[0], tags[-1])
+
+
+def test_compat_replicates_one_slice_per_device():
+    x = {"a": jnp.arange(3.0)}
+    out = compat.device_put_replicated(x, jax.local_devices()[:1])
+    assert out["a"].shape == (1, 3)
+    compat.ensure_brax_compat()
+    assert hasattr(jax, "device_put_replicated")
+
+
+def test_config_errors_name_the_key(tmp_path):
+    with pytest.raises(ValueError, match="unknown PPO method"):
+        ppo_train.build_config("ppo_foo")
+    with pytest.raises(ValueError, match="ppo.batch_size"):
+        ppo_train.build_config("ppo_hzd", sets=["ppo.num_envs=3"])
+    with pytest.raises(ValueError, match="ppo.learning_rate"):
+        ppo_train.build_config("ppo_hzd", sets=["ppo.learning_rate=0"])
+    with pytest.raises(KeyError, match="unknown preset"):
+        ppo_train.build_config("ppo_hzd", preset="nope")
+    with pytest.raises((KeyError, AttributeError)):
+        ppo_train.build_config("ppo_hzd", sets=["ppo.num_env=4"])
+    cfg = ppo_train.build_config("ppo_mlp", preset="fast")
+    assert cfg.env.reward.velocity_sigma_mps == 0.15  # the preset's task carries over
+    (tmp_path / "config.json").write_text(json.dumps({"method": "sgd"}))
+    with pytest.raises(ValueError, match="config.json.*method"):
+        ppo_train.load_config(tmp_path)
+    (tmp_path / "config.json").write_text(json.dumps({"method": "ppo_hzd", "ppo": {"x": 1}}))
+    with pytest.raises(ValueError, match="config.json"):
+        ppo_train.load_config(tmp_path)
+
+
+TINY = [
+    "ppo.num_timesteps=20",  # one training step: 4 envs x unroll 5
+    "ppo.num_evals=2",
+    "ppo.episode_length=10",
+    "ppo.num_envs=4",
+    "ppo.batch_size=2",
+    "ppo.num_minibatches=2",
+    "ppo.num_updates_per_batch=1",
+    "ppo.unroll_length=5",
+    "ppo.num_eval_envs=2",
+    "ppo.policy_hidden_layer_sizes=(8,)",
+    "ppo.value_hidden_layer_sizes=(8,)",
+    "track.eval_commands=((0.5, 0.0),)",
+    "track.eval_episode_length_ticks=10",
+    "env.randomize.enabled=False",
+]
+
+
+@pytest.mark.timeout(900)
+def test_ppo_hzd_run_is_recorded_and_evaluable(tmp_path):
+    from hzd_mjx.evaluation.inputs import load_inputs
+
+    cfg = ppo_train.build_config("ppo_hzd", preset="", sets=TINY)
+    run = tmp_path / "run"
+    summary = ppo_train.train(cfg, run)
+    assert summary["stopped_by"] == "ppo.num_timesteps" and summary["generations"] == 2
+    rows = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines()]
+    assert [r["generation"] for r in rows] == [0, 1]
+    assert rows[1]["training/control_steps"] >= 20
+    # physics steps, as the ES runs count them: 10 substeps a tick
+    assert rows[1]["training/env_steps"] == 10 * rows[1]["training/control_steps"]
+    assert {"eval/meets_tracking", "eval/tracking_error_max_mps", "eval/episode_reward"} <= set(
+        rows[1]
+    )
+    # 45 outputs: the policy network 12 -> 8 -> 2 x 45 (mean and scale)
+    assert summary["policy_parameters"] == 12 * 8 + 8 + 8 * 90 + 90
+    # a used directory is refused (a PPO run cannot be resumed)
+    with pytest.raises(FileExistsError):
+        ppo_train.train(cfg, run)
+    inputs = load_inputs(run)
+    assert isinstance(inputs.policy, methods.PPOPolicy) and inputs.policy.method == "ppo_hzd"
+    last = np.load(run / "params_gen1.npz")["params"]
+    np.testing.assert_array_equal(np.asarray(inputs.policy.params), last)
+    assert inputs.provenance["train_samples"] == rows[1]["training/env_steps"]
+    # the deployable controller decodes the PPO action into the HZD gait, per step
+    init, step = inputs.policy.controller(float(inputs.policy.env.physics_dt))
+    env = inputs.policy.env
+    s0 = jax.jit(env.reset_with_command)(jax.random.PRNGKey(0), jnp.array([0.5, 0.0]))
+    obs = env.hzd_observation(s0.pipeline_state, jnp.array([0.5, 0.0]))
+    torque, _ = jax.jit(step)(inputs.policy.params, init(obs), obs)
+    assert torque.shape == (10,) and np.all(np.isfinite(np.asarray(torque)))
+
+
+@pytest.mark.timeout(600)
+def test_ppo_mlp_policy_drives_the_joystick_controller_as_the_env():
+    """The evaluator's controller of a ppo_mlp policy computes the env's action from the
+    env's observation (same layout, clock and hold), so it drives the robot the same way."""
+    cfg = ppo_train.build_config("ppo_mlp", preset="", sets=TINY)
+    template = ppo_train.make_policy(cfg)
+    env = template.env
+    assert env.action_size == 10 and env.observation_size == 42
+    key = jax.random.PRNGKey(3)
+    flat = np.asarray(template.params) + 0.3 * np.asarray(
+        jax.random.normal(key, template.params.shape)
+    )
+    policy = ppo_train.make_policy(cfg, flat)
+    act = methods.deterministic_policy(env, cfg.ppo)
+    init, step = policy.controller(float(env.physics_dt))
+    cmd = jnp.array([0.5, 0.0])
+    state = jax.jit(env.reset_with_command)(jax.random.PRNGKey(0), cmd)
+    env_action = act(policy.params, state.obs)
+    assert np.all(np.abs(np.asarray(env_action)) <= 1.0)
+    obs = env.hzd_observation(state.pipeline_state, cmd)
+    _, cs = jax.jit(step)(policy.params, init(obs), obs)
+    np.testing.assert_allclose(np.asarray(cs.last_action), np.asarray(env_action), atol=1e-5)
+    with pytest.raises(ValueError, match="ppo_mlp policy has"):
+        ppo_train.make_policy(cfg, flat[:-1])

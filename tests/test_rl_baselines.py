@@ -1,0 +1,108 @@
+"""benchmarks/rl_baselines.py on fabricated run directories (no training, no JAX), and the
+time-to-walk confirmer's choice of a PPO run's candidate files."""
+
+import json
+from types import SimpleNamespace
+
+import pytest
+
+from benchmarks import rl_baselines as rlb
+from benchmarks import time_to_walk as ttw
+
+pytestmark = pytest.mark.timeout(60)
+
+
+def _fake_run(out, method, walls, meets, judged, params=None, evaluation=None):
+    run = rlb.method_dir(out, method)
+    run.mkdir(parents=True)
+    rows = [
+        {
+            "generation": g,
+            "training/env_steps": 1e6 * (g + 1),
+            "eval/tracking_error_max_mps": err,
+            "eval/falls": 0.0,
+            "eval/meets_tracking": float(g in meets),
+        }
+        for g, err in enumerate(walls)
+    ]
+    (run / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    timing = {
+        "seed": 0,
+        "preset": "fast",
+        "sets": [],
+        "cap_s": 900.0,
+        "device": "gpu:NVIDIA H100 x1",
+        "versions": {"jax": "0.11.2", "mujoco": "3.17.0", "brax": "0.14.2"},
+        "process_wall_s": 950.0,
+        "generation_wall_s": {str(g): 100.0 + 50 * g for g in range(len(walls))},
+    }
+    (run / ttw.TIMING_FILE).write_text(json.dumps(timing))
+    (run / ttw.CONFIRM_FILE).write_text(json.dumps(judged))
+    if params is not None:
+        (run / "summary.json").write_text(json.dumps({"policy_parameters": params}))
+    if evaluation is not None:
+        (run / "evaluation.json").write_text(json.dumps(evaluation))
+    return run
+
+
+def _engine(falls):
+    return {
+        "falls": falls,
+        "tracking_abs_error_max_mps": 0.05,
+        "push_forward_max_N": 100.0,
+        "push_backward_max_N": 90.0,
+        "push_lateral_max_N": 80.0,
+        "acceptance": {"no_falls": falls == 0},
+        "protocol_only_key": 1,
+    }
+
+
+def test_report_has_every_method_with_its_time_to_walk(tmp_path, monkeypatch):
+    monkeypatch.setattr(ttw, "RESULTS_DIR", tmp_path / "results")
+    monkeypatch.setattr(ttw, "RESULTS_MD", tmp_path / "RESULTS.md")
+    out = tmp_path / "rl"
+    ok = {"passes_mjx": True, "passes_full": True}
+    ev = {"mjx": _engine(0), "mujoco_full": _engine(1)}
+    _fake_run(out, "hzd_es", [0.3, 0.08, 0.07], {1, 2}, {"1": ok}, params=5069, evaluation=ev)
+    _fake_run(out, "ppo_mlp", [1.0, 0.5, 0.3], set(), {}, params=200_000)
+    _fake_run(
+        out, "ppo_hzd", [0.9, 0.2, 0.09], {2}, {"2": {"passes_mjx": True, "passes_full": False}}
+    )
+    args = SimpleNamespace(out=out, seed=0, budget_s=900.0)
+    data = json.loads(rlb.report(args).read_text())
+    m = data["methods"]
+    assert set(m) == {"hzd_es", "ppo_mlp", "ppo_hzd"}
+    assert m["hzd_es"]["time_to_walk_s"] == 150.0
+    assert m["hzd_es"]["physics_steps_to_walk"] == 2e6
+    assert m["hzd_es"]["policy_parameters"] == 5069
+    assert m["hzd_es"]["mujoco_full"]["falls"] == 1
+    assert "protocol_only_key" not in m["hzd_es"]["mjx"]
+    assert m["ppo_mlp"]["time_to_walk_s"] is None and m["ppo_mlp"]["mjx"] is None
+    assert m["ppo_hzd"]["time_to_walk_s"] is None  # passed in MJX only
+    assert m["ppo_mlp"]["curve"][2]["physics_steps"] == 3e6
+    assert all(r["wall_budget_s"] == 900.0 for r in m.values())
+    assert (tmp_path / "results" / data["plot"]).is_file()
+    line = (tmp_path / "RESULTS.md").read_text()
+    assert "hzd_es 150 s" in line and "ppo_mlp no walk" in line
+
+
+def test_confirmer_uses_a_ppo_runs_candidate_file(tmp_path, monkeypatch):
+    run = _fake_run(tmp_path, "ppo_mlp", [0.3, 0.08], {0, 1}, {})
+    (run / "params_gen1.npz").write_bytes(b"")  # written by the PPO trainer
+    launched = []
+
+    class _Proc:
+        def __init__(self, cmd, **_):
+            launched.append(cmd)
+
+        def poll(self):
+            return None
+
+    monkeypatch.setattr(ttw.subprocess, "Popen", _Proc)
+    c = ttw.Confirmer(run, jobs=2)
+    assert c._ready() == [1]  # generation 0 has neither a checkpoint nor a file
+    c.poll()
+    (cmd,) = launched
+    assert "--params" in cmd and str(run / "params_gen1.npz") in cmd
+    assert cmd[cmd.index("--out-dir") + 1] == str(run / "gen1")
+    assert "--generation" not in cmd
