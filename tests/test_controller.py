@@ -16,7 +16,7 @@ STEP_JIT = jax.jit(STEP)
 
 def _random_obs(key, command=(0.3, -0.1)):
     ks = jax.random.split(key, 6)
-    lo, hi = (jnp.asarray(x) for x in hzd._joint_limits())
+    lo, hi = (jnp.asarray(x) for x in hzd.joint_limits())
     return hzd.HZDObservation(
         joint_pos=jax.random.uniform(ks[0], (10,), minval=lo, maxval=hi),
         joint_vel=jax.random.normal(ks[1], (10,)),
@@ -104,7 +104,7 @@ def test_desired_joints_start_at_measured_joints():
         late = state.replace(phase=jnp.float32(0.8))
         q_late, _ = hzd.desired_joints(params, late, obs, hzd.default_config())
         expected = hzd.legs_from_roles(bezier(params.alpha, 0.8), stance)
-        lo, hi = hzd._joint_limits()
+        lo, hi = hzd.joint_limits()
         np.testing.assert_allclose(
             np.asarray(q_late), np.clip(np.asarray(expected), lo, hi), atol=1e-5
         )

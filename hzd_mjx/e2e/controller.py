@@ -136,13 +136,8 @@ def default_pose(mj_model=None) -> np.ndarray:
     return np.asarray(mj_model.key(c.HOME_KEYFRAME).qpos[c.MOTOR_QPOS_IDX], np.float32)
 
 
-def joint_limits() -> tuple[np.ndarray, np.ndarray]:
-    """(low [10], high [10]) rad: the motor joint ranges, the right leg's the left's
-    mirrored through MIRROR_SIGN (as the HZD controller clips its targets)."""
-    left = c.LEFT_MOTOR_RANGE_RAD
-    right = np.sort(left * c.MIRROR_SIGN[:, None], axis=1)
-    both = np.concatenate([left, right])
-    return both[:, 0].astype(np.float32), both[:, 1].astype(np.float32)
+#: (low [10], high [10]) rad, the HZD controller's: both tasks clip their targets alike.
+joint_limits = hzd.joint_limits
 
 
 def _clean_action(action: jax.Array) -> jax.Array:

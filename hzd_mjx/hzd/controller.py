@@ -228,7 +228,9 @@ def mirror_state(state: HZDState) -> HZDState:
     )
 
 
-def _joint_limits() -> tuple[np.ndarray, np.ndarray]:
+def joint_limits() -> tuple[np.ndarray, np.ndarray]:
+    """(low [10], high [10]) rad: the motor joint ranges of both legs, the right leg's the
+    left's mirrored through MIRROR_SIGN; the controller clips its targets into them."""
     left = c.LEFT_MOTOR_RANGE_RAD
     right = left * c.MIRROR_SIGN[:, None]
     right = np.sort(right, axis=1)
@@ -246,7 +248,7 @@ def desired_joints(
     cfg = config
     period = float(cfg.step_duration_s)
     blend_phase = float(cfg.blend_phase)
-    q_low, q_high = (jnp.asarray(x) for x in _joint_limits())
+    q_low, q_high = (jnp.asarray(x) for x in joint_limits())
     s = state.phase
     b, db = bezier_and_derivative(params.alpha, s)
     b0 = params.alpha[:, 0]
