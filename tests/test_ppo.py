@@ -80,6 +80,9 @@ def test_config_errors_name_the_key(tmp_path):
         ppo_train.build_config("ppo_hzd", preset="nope")
     with pytest.raises((KeyError, AttributeError)):
         ppo_train.build_config("ppo_hzd", sets=["ppo.num_env=4"])
+    with pytest.raises(ValueError, match="vx_range_mps"):
+        ppo_train.build_config("ppo_mlp", sets=["env.command.vx_range_mps=(1.0, -1.0)"])
+    assert ppo_train.main(["--method", "ppo_mlp", "--set", "ppo.num_env=4"]) == 2
     cfg = ppo_train.build_config("ppo_mlp", preset="fast")
     assert cfg.env.reward.velocity_sigma_mps == 0.15  # the preset's task carries over
     (tmp_path / "config.json").write_text(json.dumps({"method": "sgd"}))

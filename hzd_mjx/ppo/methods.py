@@ -101,6 +101,14 @@ def check_method(method: str) -> str:
     return method
 
 
+def validate_task_config(method: str, walk_cfg: ml_collections.ConfigDict) -> None:
+    """Raise ValueError naming the first bad ``env`` setting of ``method``'s task, before
+    any model is loaded."""
+    walk_env.validate_config(walk_cfg)
+    if method == "ppo_mlp":
+        joystick.validate_config(joystick_config(walk_cfg))
+
+
 def joystick_config(walk_cfg: ml_collections.ConfigDict) -> ml_collections.ConfigDict:
     """The joystick task's config with the HZD task's shared sections (`SHARED_SECTIONS`)."""
     cfg = joystick.default_config()

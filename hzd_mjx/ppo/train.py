@@ -81,6 +81,7 @@ def build_config(method: str, preset: str = "fast", sets=()) -> ml_collections.C
         run_config.override(cfg, task)
     apply_overrides(cfg, parse_sets(sets))
     methods.check_method(cfg.method)
+    methods.validate_task_config(cfg.method, cfg.env)
     methods.validate_ppo_config(cfg.ppo)
     if not float(cfg.wall_budget_s) > 0:
         raise ValueError(f"wall_budget_s must be > 0, got {cfg.wall_budget_s}")
@@ -296,7 +297,8 @@ def main(argv=None) -> int:
     try:
         cfg = build_config(args.method, args.preset, sets)
     except (KeyError, ValueError, TypeError) as err:
-        print(f"error: {err}", file=sys.stderr)
+        # a KeyError's str() is its repr: print the message itself
+        print(f"error: {err.args[0] if err.args else err}", file=sys.stderr)
         return 2
     run_dir = args.run_dir or Path("runs") / f"{args.method}-{datetime.now():%Y%m%d-%H%M%S}"
     try:
