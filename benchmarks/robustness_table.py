@@ -41,12 +41,13 @@ def row(label: str, engine: str, result: dict) -> dict:
         "settle_median_s": statistics.median(settled) if settled else None,
         "settle_max_s": max(settled) if settled else None,
         "settled_trials": len(settled),
-        "latency_max_ms": rob["latency_max_ms"],
+        # None where it falls even undelayed (latency_max_ms would read 0)
+        "latency_max_ms": None if rob.get("latency_fell_ms") == 0 else rob["latency_max_ms"],
         "push_min_N": push,
     }
     out["meets_robustness_bar"] = bool(
         out["command_step_falls"] <= BAR["command_step_falls"]
-        and out["latency_max_ms"] >= BAR["latency_ms"]
+        and (out["latency_max_ms"] or 0.0) >= BAR["latency_ms"]
         and push.get("0.5", 0.0) >= BAR["push_0p5s_N"]
     )
     return out
@@ -66,11 +67,12 @@ def markdown(rows: list[dict]) -> str:
     )
     lines = [head, "|" + "---|" * (7 + len(durations))]
     for r in rows:
+        lat = "falls at 0" if r["latency_max_ms"] is None else f"{r['latency_max_ms']:g}"
         pushes = " | ".join(f"{r['push_min_N'].get(d, float('nan')):g}" for d in durations)
         lines.append(
             f"| {r['policy']} | {r['engine']} | {'pass' if r['passes_acceptance'] else 'fail'} | "
             f"{r['command_step_falls']}/{r['command_step_trials']} | "
-            f"{s(r['settle_median_s'])} / {s(r['settle_max_s'])} | {r['latency_max_ms']:g} | "
+            f"{s(r['settle_median_s'])} / {s(r['settle_max_s'])} | {lat} | "
             f"{pushes} | {'meets' if r['meets_robustness_bar'] else 'no'} |"
         )
     return "\n".join(lines)
