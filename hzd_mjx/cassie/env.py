@@ -39,7 +39,7 @@ from hzd_mjx.cassie import commands, perception, rewards, termination
 from hzd_mjx.cassie import constants as c
 from hzd_mjx.cassie import randomize as randomize_lib
 from hzd_mjx.cassie.rewards import REWARD_TERMS
-from hzd_mjx.cassie.task import CassieTask, keep_finite
+from hzd_mjx.cassie.task import TRACKING_METRICS, CassieTask, keep_finite
 from hzd_mjx.hzd import controller as hzd
 from hzd_mjx.runs.overrides import apply_overrides
 
@@ -53,14 +53,7 @@ __all__ = [
 ]
 
 #: The per-tick `state.metrics` (see the module docstring), zero at reset.
-METRICS = (
-    *(f"reward/{k}" for k in REWARD_TERMS),
-    "num_steps",
-    "velocity_error_mps",
-    "step_ended",
-    "step_abs_error_vx_mps",
-    "step_abs_error_vy_mps",
-)
+METRICS = (*(f"reward/{k}" for k in REWARD_TERMS), *TRACKING_METRICS)
 
 
 def default_config() -> ml_collections.ConfigDict:

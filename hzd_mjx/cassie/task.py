@@ -26,6 +26,16 @@ from hzd_mjx.cassie import constants as c
 from hzd_mjx.cassie.model import load_mj_model
 from hzd_mjx.hzd import controller as hzd
 
+#: The tracking metrics every task reports per tick (`CassieTask._step_metrics`), after its
+#: ``reward/<term>`` keys.
+TRACKING_METRICS = (
+    "num_steps",
+    "velocity_error_mps",
+    "step_ended",
+    "step_abs_error_vx_mps",
+    "step_abs_error_vy_mps",
+)
+
 
 class CassieTask(Env):
     """The shared part of the Cassie tasks; ``config`` needs ``model_variant``,

@@ -84,7 +84,7 @@ import hzd_mjx.e2e.controller as jc
 import hzd_mjx.e2e.rewards as rewards
 from hzd_mjx.cassie import commands, perception, termination
 from hzd_mjx.cassie import randomize as randomize_lib
-from hzd_mjx.cassie.task import CassieTask, keep_finite
+from hzd_mjx.cassie.task import TRACKING_METRICS, CassieTask, keep_finite
 from hzd_mjx.e2e.rewards import (
     REWARD_TERMS,
     default_reward_config,
@@ -107,14 +107,7 @@ __all__ = [
 ]
 
 #: The per-tick `state.metrics`, zero at reset (the tracking keys as in `cassie.env.METRICS`).
-METRICS = (
-    *(f"reward/{k}" for k in REWARD_TERMS),
-    "num_steps",
-    "velocity_error_mps",
-    "step_ended",
-    "step_abs_error_vx_mps",
-    "step_abs_error_vy_mps",
-)
+METRICS = (*(f"reward/{k}" for k in REWARD_TERMS), *TRACKING_METRICS)
 
 
 def default_config() -> ml_collections.ConfigDict:
