@@ -128,15 +128,10 @@ def default_config() -> ml_collections.ConfigDict:
     return cfg
 
 
-def _positive(name: str, value) -> None:
-    if not float(value) > 0.0:
-        raise ValueError(f"{name} must be > 0, got {value!r}")
-
-
 def validate_config(cfg: ml_collections.ConfigDict) -> None:
     """Raise ValueError naming the first bad setting."""
-    _positive("control_dt_s", cfg.control_dt_s)
-    _positive("episode_length_s", cfg.episode_length_s)
+    rewards.check_positive("control_dt_s", cfg.control_dt_s)
+    rewards.check_positive("episode_length_s", cfg.episode_length_s)
     commands.validate_config(cfg.command, cfg.push)
     randomize_lib.validate_config(cfg.randomize)
     perception.validate_config(cfg.observation)
@@ -147,7 +142,7 @@ def validate_config(cfg: ml_collections.ConfigDict) -> None:
             "termination.min_height_m must be below termination.max_height_m, got "
             f"{t.min_height_m} and {t.max_height_m}"
         )
-    _positive("termination.max_tilt_rad", t.max_tilt_rad)
+    rewards.check_positive("termination.max_tilt_rad", t.max_tilt_rad)
     rewards.validate_config(cfg.reward)
 
 

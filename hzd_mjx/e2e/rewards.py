@@ -74,7 +74,8 @@ def default_reward_config() -> ml_collections.ConfigDict:
     return cfg
 
 
-def _positive(name: str, value) -> None:
+def check_positive(name: str, value) -> None:
+    """Raise ValueError naming ``name`` unless ``value`` > 0."""
     if not float(value) > 0.0:
         raise ValueError(f"{name} must be > 0, got {value!r}")
 
@@ -92,7 +93,7 @@ def validate_config(cfg: ml_collections.ConfigDict) -> None:
         if not np.isfinite(float(r.scales[k])):
             raise ValueError(f"reward.scales.{k} must be finite, got {r.scales[k]!r}")
     for name in ("tracking_sigma", "swing_height_m", "feet_phase_sigma_m2", "contact_height_m"):
-        _positive(f"reward.{name}", r[name])
+        check_positive(f"reward.{name}", r[name])
     lo, hi = commands.check_range("reward.air_time_range_s", r.air_time_range_s)
     if lo < 0.0:
         raise ValueError(f"reward.air_time_range_s must have low >= 0 s, got {(lo, hi)}")

@@ -74,10 +74,9 @@ def default_ppo_config() -> ml_collections.ConfigDict:
 
 def validate_ppo_config(cfg: ml_collections.ConfigDict) -> None:
     """Raise ValueError naming the first setting Brax's PPO would reject or misuse."""
-    for key in ("num_timesteps", "num_evals", "episode_length", "num_envs", "batch_size"):
-        if int(cfg[key]) < 1:
-            raise ValueError(f"ppo.{key} must be >= 1, got {cfg[key]}")
-    for key in ("num_minibatches", "num_updates_per_batch", "unroll_length", "num_eval_envs"):
+    counts = ("num_timesteps", "num_evals", "episode_length", "num_envs", "batch_size")
+    counts += ("num_minibatches", "num_updates_per_batch", "unroll_length", "num_eval_envs")
+    for key in counts:
         if int(cfg[key]) < 1:
             raise ValueError(f"ppo.{key} must be >= 1, got {cfg[key]}")
     if (cfg.batch_size * cfg.num_minibatches) % cfg.num_envs:

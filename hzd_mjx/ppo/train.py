@@ -41,7 +41,7 @@ from hzd_mjx.cassie.tracking import make_tracking_eval_fn
 from hzd_mjx.ppo import compat, methods, wrappers
 from hzd_mjx.runs import config as run_config
 from hzd_mjx.runs.config import device_description
-from hzd_mjx.runs.overrides import apply_overrides, parse_sets
+from hzd_mjx.runs.overrides import apply_overrides, flatten, parse_sets
 from hzd_mjx.runs.portable import save_params_portable
 from hzd_mjx.runs.presets import PRESETS
 from hzd_mjx.runs.records import MetricsWriter
@@ -102,26 +102,12 @@ def load_config(run_dir: str | Path) -> ml_collections.ConfigDict:
     try:
         cfg.method = saved["method"]
         for section in ("env", "ppo", "track"):
-            run_config.override(cfg[section], _flat(saved.get(section, {})))
+            run_config.override(cfg[section], flatten(saved.get(section, {})))
         if "wall_budget_s" in saved:
             cfg.wall_budget_s = float(saved["wall_budget_s"])
     except (KeyError, TypeError, ValueError, AttributeError) as err:
         raise ValueError(f"{path}: {err}") from err
     return cfg
-
-
-def _flat(tree: dict, prefix: str = "") -> dict:
-    out = {}
-    for k, v in tree.items():
-        if isinstance(v, dict):
-            out.update(_flat(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = tuple(map(_tuple, v)) if isinstance(v, list) else v
-    return out
-
-
-def _tuple(x):
-    return tuple(x) if isinstance(x, list) else x
 
 
 def make_policy(cfg: ml_collections.ConfigDict, params=None) -> methods.PPOPolicy:
