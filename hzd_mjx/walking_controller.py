@@ -101,6 +101,16 @@ def shape_command(shaped: jax.Array, target: jax.Array, max_step) -> jax.Array:
     return jnp.where((max_step <= 0) | (jnp.abs(gap) <= max_step), target, stepped)
 
 
+def command_this_substep(held: jax.Array, observed: jax.Array, at_tick, max_step) -> jax.Array:
+    """The command [A] a deployed controller reads at one substep: ``held`` [A] (the one read
+    last) shaped toward ``observed`` [A] on a control tick and kept between ticks;
+    ``observed`` itself when ``max_step`` is None (from :func:`command_step_limit`: no
+    shaping, so the unshaped code path and its numbers are untouched)."""
+    if max_step is None:  # static
+        return observed
+    return jnp.where(at_tick, shape_command(held, observed, max_step), held)
+
+
 @struct.dataclass
 class WalkingState:
     """hzd: the HZD controller state; latch: the held HZDParams; substep: [] int32
@@ -187,12 +197,9 @@ def make_walking_controller(
 
     def step_fn(policy_params, state: WalkingState, obs: hzd.HZDObservation):
         at_tick = state.substep % tick_substeps == 0
-        command = obs.command
-        max_step = command_step_limit(max_accel_mps2, tick_s, command.shape[-1])
-        if max_step is not None:  # static: without shaping the observation is untouched
-            shaped = shape_command(state.command, obs.command, max_step)
-            command = jnp.where(at_tick, shaped, state.command)
-            obs = obs.replace(command=command)
+        max_step = command_step_limit(max_accel_mps2, tick_s, obs.command.shape[-1])
+        command = command_this_substep(state.command, obs.command, at_tick, max_step)
+        obs = obs.replace(command=command)
         x = pol.policy_observation(obs, state.hzd, mirror_observation, turning_inputs)
         fresh = policy_fn(policy_params, x)
         latch = latch_take(state.latch, fresh, at_tick)

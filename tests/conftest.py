@@ -7,6 +7,12 @@ makes reruns on the same machine cheaper; a fresh CI machine just compiles.
 import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
+# Most of XLA's optimisation off (LLVM at -O0, no expensive passes): on 2 CPU cores a cold
+# compile of the MJX step takes about a third less time and the tests spend most of theirs
+# compiling; the compiled code runs about 3x slower and rounds differently (about 1e-6
+# relative). Set before JAX starts, so the tests' subprocesses inherit it too; a test that
+# compares with numbers the default build made asks for `default_xla`.
+os.environ.setdefault("JAX_DISABLE_MOST_OPTIMIZATIONS", "1")
 
 import jax  # noqa: E402
 import pytest  # noqa: E402
@@ -44,3 +50,18 @@ def jit_env(env):
 def batched_env(env):
     """vmapped (reset, step) over a batch, jitted once."""
     return jax.jit(jax.vmap(env.reset)), jax.jit(jax.vmap(env.step))
+
+
+@pytest.fixture
+def default_xla():
+    """XLA's full optimisation for one test, the build that made a stored reference: every
+    executable compiled so far in this process is dropped before, and every one compiled in
+    the test after, so none crosses over (the on-disk cache keeps the two builds apart)."""
+    before = os.environ.get("JAX_DISABLE_MOST_OPTIMIZATIONS", "0").lower() in ("1", "true")
+    jax.clear_caches()
+    jax.config.update("jax_disable_most_optimizations", False)
+    try:
+        yield
+    finally:
+        jax.clear_caches()
+        jax.config.update("jax_disable_most_optimizations", before)

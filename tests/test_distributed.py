@@ -6,11 +6,11 @@ subprocess: this file, run as a script (``python tests/test_distributed.py``), b
 config, runs 2 generations of the reference and 2 of `make_generation_fn` over 4 and over 1
 devices from the same TrainState, and prints the differences as JSON.
 
-The env is a point mass (`PointMass`), not Cassie: the mesh, the all-gather of fitness, the
-all-reduce of the gradient and the checkpoint of a sharded state do not depend on the env,
-and four compilations of the Cassie generation (the reference, two meshes, the trainer) cost
-over three minutes of a cold 2-core CI machine, these four about ten seconds. The Cassie
-generation itself runs on the one-device mesh in tests/test_train.py.
+The env is a point mass (`toy.point_mass_env_and_spec`), not Cassie: the mesh, the
+all-gather of fitness, the all-reduce of the gradient and the checkpoint of a sharded state
+do not depend on the env, and four compilations of the Cassie generation (the reference,
+two meshes, the trainer) cost over three minutes of a cold 2-core CI machine, these four
+about ten seconds. The Cassie generation itself runs on the one-device mesh in tests/test_train.py.
 """
 
 from __future__ import annotations
@@ -91,63 +91,6 @@ def _reference_generation_fn(env, spec, strategy, cfg):
     return generation
 
 
-def _toy_env_and_spec():
-    """A point mass on a line (obs: position, velocity; action: acceleration clipped to
-    [-1, 1]; reward 1 - x² a tick, never done) and a tanh MLP policy spec for it."""
-    import flax.linen as nn
-    import jax
-    import jax.numpy as jnp
-    from brax.envs.base import Env, State
-    from jax.flatten_util import ravel_pytree
-
-    class PointMass(Env):
-        dt = 0.05
-
-        def reset(self, rng):
-            q = jax.random.uniform(rng, (2,), minval=-1.0, maxval=1.0)
-            zero = jnp.zeros(())
-            return State(q, q, zero, zero, {"position_sq": q[0] ** 2}, {})
-
-        def step(self, state, action):
-            x, v = state.pipeline_state
-            v = v + self.dt * jnp.clip(action[0], -1.0, 1.0)
-            x = x + self.dt * v
-            q = jnp.stack([x, v])
-            return state.replace(
-                pipeline_state=q, obs=q, reward=1.0 - x**2, metrics={"position_sq": x**2}
-            )
-
-        @property
-        def observation_size(self):
-            return 2
-
-        @property
-        def action_size(self):
-            return 1
-
-        @property
-        def backend(self):
-            return "toy"
-
-    class MLP(nn.Module):
-        @nn.compact
-        def __call__(self, obs):
-            return nn.tanh(nn.Dense(1)(nn.tanh(nn.Dense(8)(obs))))
-
-    class Spec:
-        def __init__(self, unravel):
-            self.unravel = unravel
-
-        def apply(self, flat, obs):
-            return MLP().apply(self.unravel(flat), obs)
-
-    def make_spec(env, key):
-        flat, unravel = ravel_pytree(MLP().init(key, jnp.zeros(env.observation_size)))
-        return Spec(unravel), flat
-
-    return PointMass(), make_spec
-
-
 def _check(num_generations: int = 2) -> dict:
     """Runs in the subprocess (XLA_FLAGS already forces NUM_DEVICES host devices)."""
     import tempfile
@@ -168,7 +111,9 @@ def _check(num_generations: int = 2) -> dict:
     train.population_size = POPULATION
     train.episode_length_ticks = EPISODE_TICKS
     train.sigma, train.learning_rate, train.eval_every = 0.5, 0.05, 0
-    env, make_spec = _toy_env_and_spec()
+    from toy import point_mass_env_and_spec
+
+    env, make_spec = point_mass_env_and_spec()
     spec, theta0 = make_spec(env, jax.random.PRNGKey(int(train.seed)))
     strategy = es_train.make_strategy(train)
     ts0 = es_train.init_train_state(jax.random.PRNGKey(1), theta0, strategy)

@@ -58,6 +58,8 @@ def shared_trainers():
 
     def make_trainer(env, train_cfg, **kwargs):
         trainer = real(env, train_cfg, **kwargs)  # builds jit wrappers; compiles nothing yet
+        if not hasattr(env, "config"):  # a toy env: compiles in about a second
+            return trainer
         train = {k: v for k, v in train_cfg.to_dict().items() if k not in _HOST_KEYS}
         fns = sorted((k, v is None) for k, v in kwargs.items() if k != "init_params")
         gen_key = json.dumps(
@@ -307,19 +309,20 @@ def test_member_episode_keys_pair_members_share_and_pairs_differ():
         es_generation.member_episode_keys(key, pair_of_member, episodes, "member")
 
 
-def test_pair_episode_keys_give_pairs_different_tasks(env):
+def test_pair_episode_keys_give_pairs_different_tasks():
     """With σ tiny, members differ only by their episodes: one task per generation gives
-    (nearly) equal fitness, one task per pair spreads it."""
+    (nearly) equal fitness, one task per pair spreads it. A point mass whose reset draws its
+    start from the episode key: the key layout is the trainer's, not the env's (a domain
+    randomisation draws from the same key, `es.rollout`), and the Cassie generation compiles
+    in about a minute for each mode."""
+    from toy import point_mass_env_and_spec
+
+    env, make_spec = point_mass_env_and_spec()
     spreads = {}
     for mode in ("generation", "pair"):
         cfg = _tiny_config(1)
-        override(
-            cfg,
-            {"train.sigma": 1e-6, "train.episode_keys": mode, "train.domain_randomization": True},
-        )
-        assert cfg.env.randomize.enabled  # the old key, moved
-        fn = randomize.make_randomization_fn(cfg.env.randomize)
-        _, _, history = es_train.train(env, cfg.train, randomization_fn=fn)
+        override(cfg, {"train.sigma": 1e-6, "train.episode_keys": mode, "train.eval_every": 0})
+        _, _, history = es_train.train(env, cfg.train, make_policy_spec=make_spec)
         spreads[mode] = history[0]["es/fitness_max"] - history[0]["es/fitness_min"]
     assert spreads["generation"] < 1e-3
     assert spreads["pair"] > 100 * max(spreads["generation"], 1e-6)

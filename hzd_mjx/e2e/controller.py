@@ -56,7 +56,7 @@ from flax import struct
 from hzd_mjx.cassie import constants as c
 from hzd_mjx.hzd import controller as hzd
 from hzd_mjx.hzd import regulators as reg
-from hzd_mjx.walking_controller import command_step_limit, shape_command
+from hzd_mjx.walking_controller import command_step_limit, command_this_substep
 
 __all__ = [
     "NUM_ACTIONS",
@@ -323,15 +323,11 @@ def make_joystick_controller(
 
     def step_fn(policy_params, state: JoystickState, obs: hzd.HZDObservation):
         at_tick = state.substep % tick_substeps == 0
-        command = obs.command
         # Fitted to the command's static size, as the walking controller's: a pair of rates
         # leaves a yaw rate unshaped.
-        max_step = command_step_limit(max_accel_mps2, tick_s, command.shape[-1])
-        if max_step is not None:  # static: without shaping the observation is untouched
-            command = jnp.where(
-                at_tick, shape_command(state.command, obs.command, max_step), state.command
-            )
-            obs = obs.replace(command=command)
+        max_step = command_step_limit(max_accel_mps2, tick_s, obs.command.shape[-1])
+        command = command_this_substep(state.command, obs.command, at_tick, max_step)
+        obs = obs.replace(command=command)
 
         def query(_):
             x = joystick_observation(
