@@ -135,7 +135,7 @@ def test_controller_json_describes_every_tensor(exported):
     }
 
 
-def test_policy_graph_is_the_network(exported):
+def test_policy_graph_is_the_network(default_xla, exported):
     out, spec = exported
     policy = load_inputs(RUN).policy
     x = np.linspace(-2.0, 2.0, 12, dtype=np.float32)

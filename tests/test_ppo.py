@@ -265,8 +265,14 @@ def test_ppo_hzd_run_is_recorded_and_evaluable(tmp_path):
     # the deployable controller decodes the PPO action into the HZD gait, per step
     init, step = inputs.policy.controller(float(inputs.policy.env.physics_dt))
     env = inputs.policy.env
-    s0 = jax.jit(env.reset_with_command)(jax.random.PRNGKey(0), jnp.array([0.5, 0.0]))
-    obs = env.hzd_observation(s0.pipeline_state, jnp.array([0.5, 0.0]))
+    # standing at home, from C MuJoCo (a jitted MJX reset costs this test a compile)
+    import mujoco
+    from mujoco import mjx
+
+    data = mujoco.MjData(env.mj_model)
+    mujoco.mj_resetDataKeyframe(env.mj_model, data, env.mj_model.key("home").id)
+    mujoco.mj_forward(env.mj_model, data)
+    obs = env.hzd_observation(mjx.put_data(env.mj_model, data), jnp.array([0.5, 0.0]))
     torque, _ = jax.jit(step)(inputs.policy.params, init(obs), obs)
     assert torque.shape == (10,) and np.all(np.isfinite(np.asarray(torque)))
 
