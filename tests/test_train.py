@@ -280,8 +280,13 @@ def test_eval_reports_tracking_and_keeps_first_meeting_params(tmp_path):
     snap, meta = load_params_portable(tmp_path / "loose" / runner.FIRST_TRACKING_PARAMS)
     assert snap.shape == (5069,) and meta["generation"] == 2
 
-    override(cfg, {"train.tracking_tolerance_mps": 0.0})
-    summary = runner.run(cfg, tmp_path / "strict", quiet=True)
+    # TINY's own tolerance, 0.1 m/s, which two generations from the nominal gait do not meet
+    # (and whose compiled evaluation the other tiny runs of this file share)
+    strict = _tiny_config(2)
+    summary = runner.run(strict, tmp_path / "strict", quiet=True)
+    rows = [json.loads(x) for x in (tmp_path / "strict" / "metrics.jsonl").read_text().splitlines()]
+    assert rows[-1]["eval/tracking_error_max_mps"] > strict.train.tracking_tolerance_mps
+    assert rows[-1]["eval/meets_tracking"] == 0.0
     assert summary["first_meets_tracking"] is None
     assert not (tmp_path / "strict" / runner.FIRST_TRACKING_PARAMS).exists()
 
