@@ -269,8 +269,10 @@ def test_ppo_hzd_run_is_recorded_and_evaluable(tmp_path):
     import mujoco
     from mujoco import mjx
 
+    from hzd_mjx.cassie.model import home_qpos
+
     data = mujoco.MjData(env.mj_model)
-    mujoco.mj_resetDataKeyframe(env.mj_model, data, env.mj_model.key("home").id)
+    data.qpos[:] = home_qpos(env.mj_model)
     mujoco.mj_forward(env.mj_model, data)
     obs = env.hzd_observation(mjx.put_data(env.mj_model, data), jnp.array([0.5, 0.0]))
     torque, _ = jax.jit(step)(inputs.policy.params, init(obs), obs)

@@ -327,6 +327,8 @@ def test_pair_episode_keys_give_pairs_different_tasks():
     for mode in ("generation", "pair"):
         cfg = _tiny_config(1)
         override(cfg, {"train.sigma": 1e-6, "train.episode_keys": mode, "train.eval_every": 0})
+        override(cfg, {"train.domain_randomization": True})
+        assert cfg.env.randomize.enabled  # the old key, moved (the point mass has no model)
         _, _, history = es_train.train(env, cfg.train, make_policy_spec=make_spec)
         spreads[mode] = history[0]["es/fitness_max"] - history[0]["es/fitness_min"]
     assert spreads["generation"] < 1e-3
