@@ -135,7 +135,8 @@ def test_controller_json_describes_every_tensor(exported):
     }
 
 
-def test_policy_graph_is_the_network(default_xla, exported):
+@pytest.mark.default_xla
+def test_policy_graph_is_the_network(exported):
     out, spec = exported
     policy = load_inputs(RUN).policy
     x = np.linspace(-2.0, 2.0, 12, dtype=np.float32)

@@ -56,7 +56,8 @@ def _close(got, ref):
 
 
 @pytest.mark.timeout(400)
-def test_yaw_rate_off_reproduces_the_shipped_policy(default_xla, env, jit_env, shipped):
+@pytest.mark.default_xla
+def test_yaw_rate_off_reproduces_the_shipped_policy(env, jit_env, shipped):
     """At the default yaw-rate range (0, 0) the shipped policy's controller torques, env
     ticks and full-model tracking numbers are those of the code before turning existed."""
     ref = np.load(REFERENCE)
