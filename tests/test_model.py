@@ -8,6 +8,7 @@ import pytest
 from mujoco import mjx
 
 from hzd_mjx.cassie import constants as c
+from hzd_mjx.cassie import physics
 from hzd_mjx.cassie.model import ModelFileError, home_qpos, load_mj_model
 from hzd_mjx.cassie.sensors import sole_heights
 
@@ -89,7 +90,9 @@ def test_fixed_base_pd_hold_keeps_joints_and_loops(mj_model):
 
 
 def test_mjx_matches_c_mujoco_on_short_rollout(mj_model):
-    """Same model, same open-loop torques, 0.1 s standing: qpos agree to float32 accuracy."""
+    """Same model, same open-loop torques, 0.1 s standing: qpos agree to float32 accuracy.
+    It steps with `physics.step`, the MJX step every compiled program of the package calls,
+    traced once: another program reuses that trace instead of tracing MJX again."""
     n = 50
     t = np.arange(n)[:, None] * mj_model.opt.timestep
     ctrl = 0.2 * c.MOTOR_CTRL_LIMIT * np.sin(2 * np.pi * np.linspace(1, 3, c.NU) * t)
@@ -106,7 +109,7 @@ def test_mjx_matches_c_mujoco_on_short_rollout(mj_model):
     @jax.jit
     def rollout(dx, ctrl):
         def body(d, u):
-            d = mjx.step(mx, d.replace(ctrl=u))
+            d = physics.step(mx, d.replace(ctrl=u))
             return d, d.qpos
 
         return jax.lax.scan(body, dx, ctrl)[1]
@@ -114,6 +117,13 @@ def test_mjx_matches_c_mujoco_on_short_rollout(mj_model):
     out = np.asarray(rollout(dx, jnp.asarray(ctrl, jnp.float32)))
     err = np.abs(out - np.array(ref)).max()
     assert err < 2e-3, err
+
+    def inner(closed):
+        return next(e.params["jaxpr"] for e in closed.eqns if "jit" in e.primitive.name)
+
+    first = jax.make_jaxpr(lambda d: physics.step(mx, d))(dx)
+    other = jax.make_jaxpr(lambda d: 2.0 * physics.step(mx, d).qpos)(dx)
+    assert inner(first) is inner(other)
 
 
 def test_missing_model_file_names_the_path(tmp_path):

@@ -52,7 +52,7 @@ from mujoco import mjx
 
 from hzd_mjx import policy as pol
 from hzd_mjx import walking_controller as wc
-from hzd_mjx.cassie import commands, perception, rewards, termination
+from hzd_mjx.cassie import commands, perception, physics, rewards, termination
 from hzd_mjx.cassie import constants as c
 from hzd_mjx.cassie import randomize as randomize_lib
 from hzd_mjx.cassie.rewards import REWARD_TERMS
@@ -256,7 +256,7 @@ class CassieWalk(CassieTask):
                 seen, line = self._perceive(info["rng"], data, seen, line, info)
             tau, cs = self._ctrl_step(latch.params, cs, seen)
             data = self._push_force(data, info).replace(ctrl=tau / self.motor_gear)
-            data = mjx.step(model, data)
+            data = physics.step(model, data)
             tau_sq = tau_sq + jnp.mean((tau / c.JOINT_TORQUE_LIMIT_NM) ** 2)
             return (data, cs, switched | cs.switched, tau_sq, line), None
 

@@ -25,7 +25,7 @@ from brax.envs.base import Env
 from mujoco import mjx
 
 from hzd_mjx import walking_controller as wc
-from hzd_mjx.cassie import commands, perception, schedule, sensors
+from hzd_mjx.cassie import commands, perception, physics, schedule, sensors
 from hzd_mjx.cassie import constants as c
 from hzd_mjx.cassie.model import load_mj_model
 from hzd_mjx.hzd import controller as hzd
@@ -152,7 +152,7 @@ class CassieTask(Env):
         """Standing at the ``home`` keyframe, at rest, kinematics computed."""
         data = mjx.make_data(model)
         data = data.replace(qpos=self._home_qpos, qvel=jnp.zeros(c.NV, jnp.float32))
-        return mjx.forward(model, data)
+        return physics.forward(model, data)
 
     def _push_force(self, data: mjx.Data, info) -> mjx.Data:
         """``data`` with the push schedule's force on the pelvis at ``data.time``."""

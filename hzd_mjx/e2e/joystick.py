@@ -94,7 +94,7 @@ from mujoco import mjx
 
 import hzd_mjx.e2e.controller as jc
 import hzd_mjx.e2e.rewards as rewards
-from hzd_mjx.cassie import commands, perception, termination
+from hzd_mjx.cassie import commands, perception, physics, termination
 from hzd_mjx.cassie import randomize as randomize_lib
 from hzd_mjx.cassie.task import TRACKING_METRICS, CassieTask, keep_finite
 from hzd_mjx.e2e.rewards import (
@@ -312,7 +312,7 @@ class CassieJoystick(CassieTask):
                 seen, line = self._perceive(info["rng"], data, seen, line, info)
             tau, cs = self.controller.step(action, cs, seen)
             data = self._push_force(data, info).replace(ctrl=tau / self.motor_gear)
-            data = mjx.step(model, data)
+            data = physics.step(model, data)
             return (data, cs, tau_abs + jnp.sum(jnp.abs(tau)), line), None
 
         init = (data, info["ctrl_state"], jnp.zeros(()), info.get("obs_line"))

@@ -37,7 +37,7 @@ import numpy as np
 from mujoco import mjx
 
 from hzd_mjx import policy as pol
-from hzd_mjx.cassie import commands, sensors
+from hzd_mjx.cassie import commands, physics, sensors
 from hzd_mjx.cassie import constants as c
 from hzd_mjx.cassie.delay import delay_init, delay_push
 from hzd_mjx.cassie.env import CassieWalk
@@ -195,7 +195,7 @@ class MJXEngine:
                     obs, line = delayed(line, observe(data, cmd), steps)
                     tau, cs = step_fn(params, cs, obs)
                     xfrc = data.xfrc_applied.at[pelvis, :3].set(force)
-                    data = mjx.step(model, data.replace(ctrl=tau / gear, xfrc_applied=xfrc))
+                    data = physics.step(model, data.replace(ctrl=tau / gear, xfrc_applied=xfrc))
                     return (data, cs, line), None
 
                 (data, cs, line), _ = jax.lax.scan(substep, (data, cs, line), None, n_sub)
@@ -203,7 +203,7 @@ class MJXEngine:
                 down = down | fell(data.qpos, o.rpy, term) | ~jnp.all(jnp.isfinite(data.qpos))
                 return (data, cs, line, down), record(o, cs.hzd, data.qpos, down)
 
-            data = mjx.forward(model, mjx.make_data(model).replace(qpos=home))
+            data = physics.forward(model, mjx.make_data(model).replace(qpos=home))
             obs0 = observe(data, cmds[0])
             carry = (data, init_fn(obs0), delay_init(obs0, max_steps), jnp.zeros((), bool))
             _, recs = jax.lax.scan(tick, carry, (cmds, frcs))
