@@ -10,10 +10,9 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
-from mujoco import mjx
 
 from hzd_mjx.cassie import constants as c
-from hzd_mjx.cassie import sensors
+from hzd_mjx.cassie import physics, sensors
 from hzd_mjx.e2e import controller as jc
 from hzd_mjx.e2e import joystick as jt
 from hzd_mjx.hzd import controller as hzd
@@ -369,7 +368,7 @@ def test_env_matches_the_deployed_controller(env, jit_env):
         data, cs = carry
         obs = sensors.hzd_observation(data.qpos, data.qvel, data.site_xpos[sole, 2], command)
         tau, cs = ctrl.step(weights, cs, obs)
-        data = mjx.step(env.sys, data.replace(ctrl=tau / env.motor_gear))
+        data = physics.step(env.sys, data.replace(ctrl=tau / env.motor_gear))
         return data, cs
 
     obs0 = sensors.hzd_observation(data0.qpos, data0.qvel, data0.site_xpos[sole, 2], command)

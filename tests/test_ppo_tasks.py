@@ -12,9 +12,9 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
-from mujoco import mjx
 
 from hzd_mjx.cassie import constants as c
+from hzd_mjx.cassie import physics
 from hzd_mjx.ppo import methods, privileged, semi_mdp
 from hzd_mjx.ppo import train as ppo_train
 from hzd_mjx.runs import config as run_config
@@ -95,7 +95,7 @@ def test_privileged_features_are_the_true_state(env, mj_model, walks):
     _, ticks, _ = walks
     # Mid-walk, one foot swinging; forward kinematics of this very state (a stepped state's
     # body velocities are those of its last substep's start, 2 ms earlier).
-    data = jax.jit(mjx.forward)(env.sys, ticks[100].pipeline_state)
+    data = jax.jit(physics.forward)(env.sys, ticks[100].pipeline_state)
     x = np.asarray(jax.jit(lambda d: privileged.privileged_features(env, d, jnp.ones(2)))(data))
     assert x.shape == (privileged.PRIVILEGED_SIZE,) and np.all(np.isfinite(x))
     parts, start = {}, 0

@@ -11,11 +11,10 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
-from mujoco import mjx
 
 from hzd_mjx import policy as pol
 from hzd_mjx import walking_controller as wc
-from hzd_mjx.cassie import commands, sensors
+from hzd_mjx.cassie import commands, physics, sensors
 from hzd_mjx.cassie.env import CassieWalk
 from hzd_mjx.evaluation import Protocol, load_inputs, make_engine, run_tracking
 from hzd_mjx.evaluation.engines import EvalPolicy
@@ -272,7 +271,7 @@ def test_turning_env_metrics_and_the_deployed_controller_agree(turning):
             data.qpos, data.qvel, data.site_xpos[env.sole_site_ids, 2], command
         )
         tau, cs = step_fn(policy.params, cs, obs)
-        return mjx.step(env.sys, data.replace(ctrl=tau / env.motor_gear)), cs
+        return physics.step(env.sys, data.replace(ctrl=tau / env.motor_gear)), cs
 
     obs0 = sensors.hzd_observation(
         data0.qpos, data0.qvel, data0.site_xpos[env.sole_site_ids, 2], command

@@ -5,10 +5,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from mujoco import mjx
 
 from hzd_mjx import policy as pol
-from hzd_mjx.cassie import sensors
+from hzd_mjx.cassie import physics, sensors
 from hzd_mjx.cassie.env import default_config
 from hzd_mjx.hzd import controller as hzd
 from hzd_mjx.walking_controller import make_walking_controller
@@ -35,7 +34,7 @@ def test_walking_controller_matches_env(env, jit_env):
         data, cs = carry
         obs = sensors.hzd_observation(data.qpos, data.qvel, data.site_xpos[sole, 2], command)
         tau, cs = step_fn(theta, cs, obs)
-        data = mjx.step(env.sys, data.replace(ctrl=tau / env.motor_gear))
+        data = physics.step(env.sys, data.replace(ctrl=tau / env.motor_gear))
         return data, cs
 
     obs0 = sensors.hzd_observation(data0.qpos, data0.qvel, data0.site_xpos[sole, 2], command)
