@@ -25,6 +25,14 @@ set -o pipefail
 stage=${1:?stage: bench, compare, sweep, levers or train}
 seconds=${2:-400}
 started=$(date +%s)
+# A lent call is killed at its limit (600 s) with nothing of the running job returned, so
+# SECONDS past it would lose that job's work: refuse it before anything starts.
+call_limit=${CALL_LIMIT_S:-595}
+if ! [[ $seconds =~ ^[0-9]+$ ]] || (( seconds > call_limit )); then
+  echo "gpu_session.sh: SECONDS must be a whole number of at most $call_limit (a lent call" \
+    "ends at 600 s and returns nothing of the job it kills), got '$seconds'" >&2
+  exit 2
+fi
 source benchmarks/gpu_env.sh || exit 1
 export JAX_COMPILATION_CACHE_DIR=$PWD/.jax_cache
 mkdir -p .jax_cache

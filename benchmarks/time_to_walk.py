@@ -401,9 +401,9 @@ def report(out: Path) -> Path:
 
     line = (
         f"- {payload['date']} `time_to_walk` on {timing['device']} (jax {versions['jax']}, "
-        f"mujoco/mjx {versions['mujoco']}): preset {timing['preset']} "
-        f"{' '.join(timing['sets'])}, {len(results)} seed(s), cold cache: median "
-        f"{fmt(statistics.median(walls))}, worst {fmt(max(walls))} from process "
+        f"mujoco/mjx {versions['mujoco']}): preset "
+        f"{' '.join([timing['preset'], *timing['sets']])}, {len(results)} seed(s), cold cache: "
+        f"median {fmt(statistics.median(walls))}, worst {fmt(max(walls))} from process "
         f"start to a policy passing in MJX and the full model (per seed "
         f"{[r['wall_s'] and round(r['wall_s']) for r in results]}) [{path.name}]\n"
     )

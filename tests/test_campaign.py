@@ -4,6 +4,7 @@ short, the budget, the attempts ledger."""
 
 import json
 import shutil
+import subprocess
 import sys
 import textwrap
 
@@ -192,3 +193,18 @@ def test_a_call_can_leave_the_confirmations_to_the_cpu_here():
     quick = campaign.with_spec(job, confirm_wait_s=0.0, no_such_field=1)
     assert quick.estimate_s == job.estimate_s - job["confirm_wait_s"]
     assert "no_such_field" not in quick.spec and job["confirm_wait_s"] > 0
+
+
+@pytest.mark.parametrize("seconds", ["1180", "596", "ten"])
+def test_gpu_session_refuses_seconds_past_the_call_limit(seconds):
+    # Passing SECONDS over the lent call's 600 s once cost a job's whole run: the call was
+    # killed mid-job and nothing of it came back.
+    r = subprocess.run(
+        ["bash", "benchmarks/gpu_session.sh", "campaign", seconds],
+        cwd=campaign.ROOT,
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert r.returncode == 2
+    assert "at most 595" in r.stderr and seconds in r.stderr

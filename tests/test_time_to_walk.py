@@ -84,3 +84,4 @@ def test_report_takes_the_first_candidate_that_passes_in_both(tmp_path, monkeypa
     assert (tmp_path / "results" / data["plot"]).is_file()
     line = (tmp_path / "RESULTS.md").read_text()
     assert "median 130 s" in line and "not reached within the 300 s cap" in line
+    assert ", 3 seed(s)" in line and " , " not in line  # no gap when no --set was given
