@@ -5,18 +5,16 @@ makes reruns on the same machine cheaper; a fresh CI machine just compiles.
 """
 
 import os
-import subprocess
-import sys
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
-# A test marked `default_xla` runs again in a fresh pytest process with JAX's and XLA's
-# defaults (see `pytest_pyfunc_call`); this variable marks that process.
+# HZD_MJX_TESTS_DEFAULT_XLA=1 runs the tests with JAX's and XLA's defaults instead.
 _DEFAULT_BUILD = os.environ.get("HZD_MJX_TESTS_DEFAULT_XLA") == "1"
 # Most of XLA's optimisation off (LLVM at -O0, no expensive passes) and its CPU fusion
 # emitters (MLIR) off in favour of the older LLVM-IR ones: on 2 CPU cores a cold compile of
 # the batched MJX step takes about 11 s instead of 27 s, and the tests spend most of their
 # time compiling; the compiled code runs about 2.5x slower and rounds differently (about
-# 1e-6 relative). Set before JAX starts, so the tests' subprocesses inherit them.
+# 1e-6 relative; a test comparing with stored numbers keeps a reference for each build).
+# Set before JAX starts, so the tests' subprocesses inherit them.
 _FAST_COMPILE_FLAG = "--xla_cpu_use_fusion_emitters=false"
 if not _DEFAULT_BUILD:
     os.environ.setdefault("JAX_DISABLE_MOST_OPTIMIZATIONS", "1")
@@ -59,34 +57,3 @@ def jit_env(env):
 def batched_env(env):
     """vmapped (reset, step) over a batch, jitted once."""
     return jax.jit(jax.vmap(env.reset)), jax.jit(jax.vmap(env.step))
-
-
-def pytest_configure(config):
-    config.addinivalue_line(
-        "markers",
-        "default_xla: compares with numbers JAX's default build made; runs in a fresh process"
-        " with JAX's and XLA's defaults",
-    )
-
-
-@pytest.hookimpl(tryfirst=True)
-def pytest_pyfunc_call(pyfuncitem):
-    """A `default_xla` test's body runs in a child pytest with the default build. The XLA
-    flags are read once per process, so no in-process switch could undo them; the on-disk
-    compilation cache keys the two builds apart."""
-    if _DEFAULT_BUILD or pyfuncitem.get_closest_marker("default_xla") is None:
-        return None
-    env = dict(os.environ, HZD_MJX_TESTS_DEFAULT_XLA="1", JAX_DISABLE_MOST_OPTIMIZATIONS="0")
-    env["XLA_FLAGS"] = " ".join(
-        f for f in env.get("XLA_FLAGS", "").split() if f != _FAST_COMPILE_FLAG
-    )
-    args = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", pyfuncitem.nodeid]
-    out = subprocess.run(
-        args, cwd=pyfuncitem.config.rootpath, env=env, capture_output=True, text=True
-    )
-    if out.returncode != 0 or "1 passed" not in out.stdout:
-        pytest.fail(
-            f"in the default-build process:\n{out.stdout[-6000:]}{out.stderr[-2000:]}",
-            pytrace=False,
-        )
-    return True

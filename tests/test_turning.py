@@ -3,6 +3,7 @@ the policy's turning variant and the turning preset; the shipped policy turning 
 simulators; and, with the yaw rate off, the shipped policy's numbers as before it existed."""
 
 import dataclasses
+import os
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -25,8 +26,13 @@ from hzd_mjx.hzd import heading
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "experiments" / "paper_h200_tracking_23min"
 #: What the code computed before the yaw-rate command existed (commit 0497120, on a 2-core
-#: AMD EPYC CPU), for the inputs of `test_yaw_rate_off_reproduces_the_shipped_policy`.
-REFERENCE = Path(__file__).parent / "data" / "turning_off_reference.npz"
+#: AMD EPYC CPU), for the inputs of `test_yaw_rate_off_reproduces_the_shipped_policy`, under
+#: JAX's default build and under the tests' fast-compiling one (conftest): the two round
+#: differently, by up to 1e-4 N·m in the torques. `data/turning_off_reference.py` makes them.
+REFERENCE = {
+    "default": Path(__file__).parent / "data" / "turning_off_reference.npz",
+    "fast_xla": Path(__file__).parent / "data" / "turning_off_reference_fast_xla.npz",
+}
 TURN_RATE, TURN_VX, TURN_SECONDS = 0.3, 0.5, 10.0
 
 
@@ -49,17 +55,31 @@ def _lateral_obs(command):
     )
 
 
+def _xla_build() -> str | None:
+    """Which reference this process's XLA settings can reproduce, None for neither."""
+    o0 = os.environ.get("JAX_DISABLE_MOST_OPTIMIZATIONS", "0") not in ("", "0")
+    flags = os.environ.get("XLA_FLAGS", "").split()
+    if o0 and flags == ["--xla_cpu_use_fusion_emitters=false"]:
+        return "fast_xla"
+    if not o0 and not flags:
+        return "default"
+    return None
+
+
 def _close(got, ref):
     # Equal bit for bit where the reference was made; other CPUs may round differently.
     np.testing.assert_allclose(np.asarray(got), ref, rtol=1e-6, atol=1e-6)
 
 
 @pytest.mark.timeout(400)
-@pytest.mark.default_xla
 def test_yaw_rate_off_reproduces_the_shipped_policy(env, jit_env, shipped):
     """At the default yaw-rate range (0, 0) the shipped policy's controller torques, env
-    ticks and full-model tracking numbers are those of the code before turning existed."""
-    ref = np.load(REFERENCE)
+    ticks and full-model tracking numbers are those of the code before turning existed,
+    compiled the same way."""
+    build = _xla_build()
+    if build is None:
+        pytest.skip("no reference for these XLA settings (JAX's defaults or the tests' only)")
+    ref = np.load(REFERENCE[build])
     assert tuple(shipped.env.config.command.yaw_rate_range_radps) == (0.0, 0.0)
     assert shipped.env.command_size == 2 and shipped.env.observation_size == 12
     # the walking controller, substep by substep, through a command step at substep 15
