@@ -60,6 +60,7 @@ from hzd_mjx.cassie.task import TRACKING_METRICS, CassieTask, keep_finite
 from hzd_mjx.hzd import controller as hzd
 from hzd_mjx.hzd import heading
 from hzd_mjx.runs.overrides import apply_overrides
+from hzd_mjx.scan_carry import batched_like
 
 __all__ = [
     "METRICS",
@@ -261,6 +262,7 @@ class CassieWalk(CassieTask):
             return (data, cs, switched | cs.switched, tau_sq, line), None
 
         init = (data, info["ctrl_state"], jnp.zeros((), bool), jnp.zeros(()), info.get("obs_line"))
+        init = batched_like(init, jax.random.key_data(info["rng"]), latch.params)
         out, _ = jax.lax.scan(substep, init, None, self.n_substeps)
         return out
 

@@ -105,6 +105,7 @@ from hzd_mjx.e2e.rewards import (
 )
 from hzd_mjx.hzd import controller as hzd
 from hzd_mjx.runs.overrides import apply_overrides
+from hzd_mjx.scan_carry import batched_like
 
 __all__ = [
     "METRICS",
@@ -316,6 +317,7 @@ class CassieJoystick(CassieTask):
             return (data, cs, tau_abs + jnp.sum(jnp.abs(tau)), line), None
 
         init = (data, info["ctrl_state"], jnp.zeros(()), info.get("obs_line"))
+        init = batched_like(init, jax.random.key_data(info["rng"]), action)
         out, _ = jax.lax.scan(substep, init, None, self.n_substeps)
         return out
 

@@ -34,6 +34,8 @@ import jax.numpy as jnp
 from brax.envs.base import Env, State, Wrapper
 from flax import struct
 
+from hzd_mjx.scan_carry import batched_like
+
 Metrics = dict[str, jax.Array]
 
 
@@ -153,6 +155,7 @@ def make_rollout_fn(
             tick_sums=zeros,
             window=zeros if windowed else {},
         )
+        init = batched_like(init, flat_params, jax.random.key_data(key))
         final, _ = jax.lax.scan(
             lambda c, t: tick(c, t, episode_env, flat_params), init, jnp.arange(episode_length)
         )

@@ -32,6 +32,8 @@ import jax
 import jax.numpy as jnp
 from brax.envs.base import Env, State, Wrapper
 
+from hzd_mjx.scan_carry import batched_like
+
 
 def decision_pending(state: State) -> jax.Array:
     """[] bool: the next tick of `CassieWalk` takes a fresh action (its latch is armed)."""
@@ -102,7 +104,7 @@ class SemiMDPWrapper(Wrapper):
             return s, ret, total + s.reward, k + 1
 
         zero = jnp.zeros((), jnp.float32)
-        init = (state, zero, zero, jnp.zeros((), jnp.int32))
+        init = batched_like((state, zero, zero, jnp.zeros((), jnp.int32)), action, state.obs)
         out, ret, total, k = jax.lax.while_loop(more, tick, init)
         info = dict(out.info)
         info["ticks"] = k
