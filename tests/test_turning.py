@@ -12,12 +12,14 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+import turning_off_reference
+from turning_off_reference import lateral_obs
 
 from hzd_mjx import policy as pol
 from hzd_mjx import walking_controller as wc
 from hzd_mjx.cassie import commands, physics, sensors
 from hzd_mjx.cassie.env import CassieWalk
-from hzd_mjx.evaluation import Protocol, load_inputs, make_engine, run_tracking
+from hzd_mjx.evaluation import Protocol, load_inputs, make_engine
 from hzd_mjx.evaluation.engines import EvalPolicy
 from hzd_mjx.evaluation.metrics import tracking_errors
 from hzd_mjx.hzd import controller as hzd
@@ -28,7 +30,7 @@ SHIPPED = ROOT / "experiments" / "paper_h200_tracking_23min"
 #: What the code computed before the yaw-rate command existed (commit 0497120, on a 2-core
 #: AMD EPYC CPU), for the inputs of `test_yaw_rate_off_reproduces_the_shipped_policy`, under
 #: JAX's default build and under the tests' fast-compiling one (conftest): the two round
-#: differently, by up to 1e-4 N·m in the torques. `data/turning_off_reference.py` makes them.
+#: differently, by up to 1e-4 N·m in the torques. `turning_off_reference.py` makes them.
 REFERENCE = {
     "default": Path(__file__).parent / "data" / "turning_off_reference.npz",
     "fast_xla": Path(__file__).parent / "data" / "turning_off_reference_fast_xla.npz",
@@ -39,20 +41,6 @@ TURN_RATE, TURN_VX, TURN_SECONDS = 0.3, 0.5, 10.0
 @pytest.fixture(scope="module")
 def shipped():
     return load_inputs(SHIPPED).policy
-
-
-def _lateral_obs(command):
-    ks = jax.random.split(jax.random.PRNGKey(2), 4)
-    q = jnp.asarray(hzd.nominal_alpha()[:, 0])
-    return hzd.HZDObservation(
-        joint_pos=hzd.legs_from_roles(q, hzd.LEFT) + 0.05 * jax.random.normal(ks[0], (10,)),
-        joint_vel=jax.random.normal(ks[1], (10,)),
-        rpy=jnp.array([0.08, -0.05, 0.12]),
-        rpy_rate=0.5 * jax.random.normal(ks[2], (3,)),
-        velocity=jnp.array([0.4, 0.25]),
-        foot_height=jnp.array([0.0, 0.05]),
-        command=jnp.asarray(command, jnp.float32),
-    )
 
 
 def _xla_build() -> str | None:
@@ -82,36 +70,11 @@ def test_yaw_rate_off_reproduces_the_shipped_policy(env, jit_env, shipped):
     ref = np.load(REFERENCE[build])
     assert tuple(shipped.env.config.command.yaw_rate_range_radps) == (0.0, 0.0)
     assert shipped.env.command_size == 2 and shipped.env.observation_size == 12
-    # the walking controller, substep by substep, through a command step at substep 15
-    init_fn, step_fn = shipped.controller(0.002)
-    step = jax.jit(step_fn)
-    obs = _lateral_obs(jnp.zeros(2))
-    state, taus = init_fn(obs), []
-    for i in range(60):
-        cmd = jnp.array([1.0, -0.3]) if i >= 15 else obs.command
-        tau, state = step(shipped.params, state, obs.replace(command=cmd))
-        taus.append(np.asarray(tau))
-    _close(np.stack(taus), ref["torques"])
-    # the env under the shipped policy
-    spec, _ = pol.make_policy_spec(env, jax.random.PRNGKey(0))
-    s = jax.jit(env.reset_with_command)(jax.random.PRNGKey(2), jnp.array([0.5, 0.0]))
-    rewards, obss = [], []
-    for _ in range(25):
-        s = jit_env[1](s, spec.apply(shipped.params, s.obs))
-        rewards.append(float(s.reward))
-        obss.append(np.asarray(s.obs))
-    _close(rewards, ref["env_rewards"])
-    _close(np.stack(obss), ref["env_obs"])
-    _close(s.pipeline_state.qpos, ref["env_qpos"])
-    # the evaluation's tracking numbers in the full model
-    proto = Protocol(
-        tracking_seconds=2.0, steady_state_from_s=1.0, tracking_vx=(0.5,), tracking_vy=(0.0, 0.3)
-    )
-    cmds, rec, rows = run_tracking(make_engine("mujoco_full", shipped).batch, proto, 0.02)
+    got, cmds, rows = turning_off_reference.compute(shipped, env, jit_env[1])
     assert cmds == [(0.5, 0.0), (0.5, 0.3)] and "abs_error_yaw_rate_radps" not in rows[0]
-    _close([r["abs_error_mps"] for r in rows], ref["full_abs_error"])
-    _close([r["mean_velocity_error_mps"] for r in rows], ref["full_mean_error"])
-    _close(rec["velocity_filtered"], ref["full_velocity_filtered"])
+    assert sorted(got) == sorted(ref.files)
+    for name in ref.files:
+        _close(got[name], ref[name])
 
 
 def test_commands_gain_a_yaw_rate_only_when_the_task_turns():
@@ -174,7 +137,7 @@ def test_turning_controller_and_policy_inputs():
     commanded rate, stays reflection-equivariant, and the policy sees the heading error (and
     in the 14-input variant the yaw-rate command and its step-averaged error)."""
     init, step = hzd.make_hzd_controller()
-    obs = _lateral_obs([0.5, -0.1, 0.4])
+    obs = lateral_obs([0.5, -0.1, 0.4])
     state = init(obs)
     assert float(state.heading_target) == pytest.approx(0.12)
     tau, new = jax.jit(step)(hzd.nominal_params(), state, obs)
@@ -430,7 +393,7 @@ def test_joystick_task_reads_the_yaw_rate_command():
     assert s1.obs.shape == (env.observation_size,) and s1.info["command_shaped"].shape == (3,)
     extra = jax.eval_shape(lambda d: privileged.privileged_features(env, d, cmd), s1.pipeline_state)
     assert extra.shape == (privileged.privileged_size(3),)
-    obs = _lateral_obs([0.5, 0.0, 0.4])
+    obs = lateral_obs([0.5, 0.0, 0.4])
     assert jc.joystick_observation(obs, jnp.zeros(2), jnp.zeros(10)).shape == (jc.OBS_SIZE + 1,)
     # the deployed controller: 1 m/s² at 0.008 s ticks slews vx and vy, the yaw rate jumps
     ctrl = jc.make_joystick_controller(
