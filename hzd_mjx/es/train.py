@@ -31,10 +31,12 @@ import ml_collections
 import numpy as np
 from brax.envs.base import Env
 from flax import struct
-from jax.sharding import Mesh
+from jax.sharding import Mesh, NamedSharding
+from jax.sharding import PartitionSpec as P
 
 from hzd_mjx import policy as pol
 from hzd_mjx.es import evosax_adapter
+from hzd_mjx.es.compile_ahead import compile_in_background
 from hzd_mjx.es.distributed import make_mesh, replicate
 from hzd_mjx.es.generation import EPISODE_KEY_MODES, make_generation_fn
 from hzd_mjx.es.strategy import ESConfig, OpenES, Strategy
@@ -80,6 +82,10 @@ def default_config() -> ml_collections.ConfigDict:
     # gait, e.g. a shipped policy to fine-tune; "" starts from the nominal gait. The run
     # loop reads the file and passes its vector to `make_trainer(init_params=...)`.
     cfg.init_params = ""
+    # True: compile the in-training evaluation in a background thread from the start
+    # (`hzd_mjx.es.compile_ahead`) instead of at its first call; the same program and
+    # results, its compilation hidden behind the first generations'.
+    cfg.compile_ahead = False
     cfg.lock()
     return cfg
 
@@ -176,7 +182,8 @@ class ESTrainer(NamedTuple):
       init: init() -> TrainState at generation 0, replicated on `mesh`.
       generation: generation(ts) -> (ts, metrics), jitted; donates `ts` (replicated).
       evaluate: evaluate(flat_params [D], generation) -> metrics, jitted inside, on the key
-        ``fold_in(k_eval, generation)``; None without `make_eval_fn`.
+        ``fold_in(k_eval, generation)``; None without `make_eval_fn`. With
+        ``compile_ahead`` its program compiles in a background thread from `make_trainer` on.
       spec: the policy spec (``spec.apply(flat, obs) -> action``, ``spec.num_params``).
       strategy: the ES strategy (`make_strategy`).
       mesh: the 1-D device mesh the population is spread over.
@@ -253,6 +260,25 @@ def make_trainer(
 
         def evaluate(flat_params, generation_index):
             return eval_fn(flat_params, jax.random.fold_in(k_eval, generation_index))
+
+        if bool(cfg.compile_ahead) and int(cfg.eval_every) > 0:
+            if mesh.devices.size != len(mesh.local_devices):
+                raise ValueError(
+                    "train.compile_ahead works in one process: this mesh spans "
+                    f"{jax.process_count()} processes (set it to False)"
+                )
+            # Arguments as the loop passes them: the ES mean replicated on the mesh, and the
+            # key placed so too (an uncommitted key would leave its sharding to the compiler).
+            on_mesh = NamedSharding(mesh, P())
+            compiled = compile_in_background(
+                eval_fn,
+                jax.ShapeDtypeStruct(theta0.shape, theta0.dtype, sharding=on_mesh),
+                jax.ShapeDtypeStruct(k_eval.shape, k_eval.dtype, sharding=on_mesh),
+            )
+
+            def evaluate(flat_params, generation_index):
+                key = jax.random.fold_in(k_eval, generation_index)
+                return compiled(flat_params, jax.device_put(key, on_mesh))
 
     steps = int(cfg.population_size) * int(cfg.episodes_per_member)
     steps *= int(cfg.episode_length_ticks) * int(getattr(env, "n_substeps", 1))

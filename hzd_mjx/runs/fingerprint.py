@@ -24,7 +24,7 @@ from hzd_mjx.cassie import perception
 from hzd_mjx.runs.overrides import flatten
 
 #: Keys that may change on --resume (they do not alter what has been computed so far).
-RESUMABLE_KEYS = ("train.num_generations", "train.max_wall_time_s")
+RESUMABLE_KEYS = ("train.num_generations", "train.max_wall_time_s", "train.compile_ahead")
 #: Keys added after runs were already checkpointed, with the value that means what the
 #: code did before the key existed: left out of the fingerprint at that value, so an older
 #: run still resumes.

@@ -1,0 +1,56 @@
+"""Compile a jitted function in a background thread, before its first call.
+
+    evaluate = compile_in_background(jax.jit(f), params_spec, key_spec)   # starts now
+    ...                                                                   # other work
+    metrics = evaluate(params, key)   # waits for the executable if it is not ready yet
+
+The training loop's in-training evaluation is a second large program (the tracking
+episodes) that JAX would compile at its first call, after `eval_every` generations, with
+the device idle meanwhile: about 40 s on an H100 for the fast recipe. Compiled from the
+start in a thread instead, it overlaps the generation's compilation and the first
+generations' device time. XLA releases the GIL while it compiles, so the main thread goes
+on tracing and dispatching.
+
+The executable is the one the jitted call would compile (same arguments' shapes, dtypes and
+shardings, so the same lowered program): its results are bit for bit those of the call.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from typing import Any
+
+import jax
+
+
+class _Background:
+    """`jitted` lowered for `specs` and compiled in a thread; calls wait for it."""
+
+    def __init__(self, jitted: Any, specs: tuple[jax.ShapeDtypeStruct, ...]):
+        self._compiled = None
+        self._error: BaseException | None = None
+
+        def work():
+            try:
+                self._compiled = jitted.lower(*specs).compile()
+            except BaseException as err:  # noqa: BLE001 - re-raised in the caller's thread
+                self._error = err
+
+        # Not a daemon: interpreter shutdown inside an XLA compilation can crash the process.
+        self._thread = threading.Thread(target=work, name="hzd_mjx-compile-ahead")
+        self._thread.start()
+
+    def __call__(self, *args):
+        self._thread.join()
+        if self._error is not None:
+            raise RuntimeError(f"compiling ahead of time failed: {self._error}") from self._error
+        return self._compiled(*args)
+
+
+def compile_in_background(jitted: Any, *specs: jax.ShapeDtypeStruct) -> Callable:
+    """`jitted` (a ``jax.jit`` function) as a callable whose executable for arguments like
+    `specs` (shape, dtype and sharding of each positional argument) is compiled in a
+    background thread from now on. A call waits for the compilation, then runs it; arguments
+    must match `specs` (the executable raises on a shape, dtype or sharding that differs)."""
+    return _Background(jitted, tuple(specs))

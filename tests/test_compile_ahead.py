@@ -1,0 +1,79 @@
+"""The in-training evaluation compiled ahead in a background thread: same numbers, clear errors."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from hzd_mjx.es import train as es_train
+from hzd_mjx.es.compile_ahead import compile_in_background
+from hzd_mjx.es.rollout import make_rollout_fn
+
+
+def _make_eval_fn(env, spec, cfg):
+    rollout = make_rollout_fn(env, spec.apply, 20)
+
+    def evaluate(flat_params, key):
+        out = rollout(flat_params, key)
+        return {"eval/episode_reward": out.episode_return, "eval/key_sum": key.sum()}
+
+    return evaluate
+
+
+@pytest.mark.timeout(300)
+def test_compiled_ahead_evaluation_matches_the_jitted_call():
+    from toy import point_mass_env_and_spec
+
+    env, make_spec = point_mass_env_and_spec()
+    runs = {}
+    for ahead in (False, True):
+        cfg = es_train.default_config()
+        cfg.update(population_size=8, num_generations=2, episode_length_ticks=20)
+        cfg.update(eval_every=1, compile_ahead=ahead)
+        _, params, history = es_train.train(
+            env, cfg, make_policy_spec=make_spec, make_eval_fn=_make_eval_fn
+        )
+        runs[ahead] = (np.asarray(params), history)
+    (p0, h0), (p1, h1) = runs[False], runs[True]
+    np.testing.assert_array_equal(p0, p1)
+    assert [h["generation"] for h in h1] == [1, 2]
+    for a, b in zip(h0, h1, strict=True):
+        for key in ("eval/episode_reward", "eval/key_sum", "es/fitness_mean"):
+            assert a[key] == b[key], key
+    # The evaluation episodes differ by generation (the key folds the generation in).
+    assert h1[0]["eval/key_sum"] != h1[1]["eval/key_sum"]
+
+
+def test_compile_in_background_runs_the_same_program():
+    f = jax.jit(lambda x, y: jnp.sin(x) * y + 1.0)
+    x = jnp.linspace(0.0, 3.0, 7)
+    call = compile_in_background(
+        f, jax.ShapeDtypeStruct(x.shape, x.dtype), jax.ShapeDtypeStruct((), x.dtype)
+    )
+    np.testing.assert_array_equal(np.asarray(call(x, 2.0)), np.asarray(f(x, 2.0)))
+    with pytest.raises(TypeError, match="shape|float32\\[5\\]"):
+        call(x[:5], 2.0)  # the executable was compiled for [7]
+
+
+def test_a_failed_compilation_is_raised_at_the_call():
+    def bad(x):
+        return jnp.dot(x, jnp.ones(3))  # [7] . [3]: fails while lowering
+
+    call = compile_in_background(jax.jit(bad), jax.ShapeDtypeStruct((7,), jnp.float32))
+    with pytest.raises(RuntimeError, match="compiling ahead of time failed"):
+        call(jnp.ones(7))
+
+
+def test_nothing_compiles_ahead_for_a_run_that_never_evaluates(monkeypatch):
+    from toy import point_mass_env_and_spec
+
+    env, make_spec = point_mass_env_and_spec()
+    started = []
+    monkeypatch.setattr(es_train, "compile_in_background", lambda *a: started.append(a))
+    for eval_every, count in ((0, 0), (3, 1)):
+        cfg = es_train.default_config()
+        cfg.update(population_size=8, eval_every=eval_every, compile_ahead=True)
+        es_train.make_trainer(env, cfg, make_policy_spec=make_spec, make_eval_fn=_make_eval_fn)
+        assert len(started) == count
