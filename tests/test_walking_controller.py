@@ -5,6 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from turning_off_reference import lateral_obs
 
 from hzd_mjx import policy as pol
 from hzd_mjx.cassie import physics, sensors
@@ -51,21 +52,6 @@ def test_walking_controller_matches_env(env, jit_env):
     )
 
 
-def _lateral_obs(key):
-    """An observation with nonzero lateral velocity, roll, yaw and rates."""
-    ks = jax.random.split(key, 4)
-    q = jnp.asarray(hzd.nominal_alpha()[:, 0])  # stance/swing roles at phase 0
-    return hzd.HZDObservation(
-        joint_pos=hzd.legs_from_roles(q, hzd.LEFT) + 0.05 * jax.random.normal(ks[0], (10,)),
-        joint_vel=jax.random.normal(ks[1], (10,)),
-        rpy=jnp.array([0.08, -0.05, 0.12]),
-        rpy_rate=0.5 * jax.random.normal(ks[2], (3,)),
-        velocity=jnp.array([0.4, 0.25]),
-        foot_height=jnp.array([0.0, 0.05]),
-        command=jnp.array([0.5, -0.2]),
-    )
-
-
 @pytest.mark.parametrize("mirror", [True, False])
 def test_policy_is_reflection_equivariant_only_with_mirrored_inputs(mirror):
     """A left-stance tick reflected through the sagittal plane is a right-stance tick of the
@@ -83,7 +69,7 @@ def test_policy_is_reflection_equivariant_only_with_mirrored_inputs(mirror):
         output_scaling=pol.output_scaling_from_config(env_cfg.policy, 3),
         mirror_observation=mirror,
     )
-    obs = _lateral_obs(jax.random.PRNGKey(2))
+    obs = lateral_obs([0.5, -0.2])
     state = init_fn(obs)
     state = state.replace(
         hzd=state.hzd.replace(
@@ -145,7 +131,7 @@ def test_command_shaping_off_is_bit_for_bit_and_on_slews_per_tick():
         output_scaling=policy.env.output_scaling,
         unravel=policy.spec.unravel,
     )
-    obs = _lateral_obs(jax.random.PRNGKey(2)).replace(command=jnp.zeros(2))
+    obs = lateral_obs(jnp.zeros(2))
     switch, n = 15, 60  # the command steps to (1, -0.3) mid-tick, at substep 15
     runs = {}
     for name, rates in (("absent", None), ("zero", (0.0, 0.0)), ("shaped", (1.0, 1.0))):

@@ -35,7 +35,8 @@ ENV_OVERRIDES = {"command.resample_times_s": (2.5,)}
 
 
 def lateral_obs(command):
-    """A perturbed mid-stance observation under `command` (vx, vy[, yaw_rate])."""
+    """A perturbed mid-stance observation under `command` (vx, vy[, yaw_rate]): nonzero
+    lateral velocity, roll, yaw and rates (the walking-controller tests use it too)."""
     ks = jax.random.split(jax.random.PRNGKey(2), 4)
     q = jnp.asarray(hzd.nominal_alpha()[:, 0])
     return hzd.HZDObservation(
