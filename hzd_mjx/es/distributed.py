@@ -101,13 +101,23 @@ def make_mesh(devices: Sequence[jax.Device] | None = None) -> Mesh:
     return Mesh(np.asarray(devices, dtype=object), (AXIS,))
 
 
+def replicated(mesh: Mesh) -> NamedSharding:
+    """The sharding of a leaf held whole on every device of `mesh` (`replicate`'s)."""
+    return NamedSharding(mesh, P())
+
+
+def is_local(mesh: Mesh) -> bool:
+    """Whether every device of `mesh` belongs to this process."""
+    return mesh.devices.size == len(mesh.local_devices)
+
+
 def replicate(tree, mesh: Mesh):
     """Place every leaf of `tree` (e.g. a TrainState) replicated on all devices of `mesh`.
 
     Works with several processes too: each process passes its own (identical) host copy.
     """
-    sharding = NamedSharding(mesh, P())
-    if mesh.devices.size == len(mesh.local_devices):
+    sharding = replicated(mesh)
+    if is_local(mesh):
         return jax.device_put(tree, sharding)
 
     def one(x):

@@ -31,13 +31,12 @@ import ml_collections
 import numpy as np
 from brax.envs.base import Env
 from flax import struct
-from jax.sharding import Mesh, NamedSharding
-from jax.sharding import PartitionSpec as P
+from jax.sharding import Mesh
 
 from hzd_mjx import policy as pol
 from hzd_mjx.es import evosax_adapter
 from hzd_mjx.es.compile_ahead import compile_in_background
-from hzd_mjx.es.distributed import make_mesh, replicate
+from hzd_mjx.es.distributed import is_local, make_mesh, replicate, replicated
 from hzd_mjx.es.generation import EPISODE_KEY_MODES, make_generation_fn
 from hzd_mjx.es.strategy import ESConfig, OpenES, Strategy
 
@@ -262,14 +261,14 @@ def make_trainer(
             return eval_fn(flat_params, jax.random.fold_in(k_eval, generation_index))
 
         if bool(cfg.compile_ahead) and int(cfg.eval_every) > 0:
-            if mesh.devices.size != len(mesh.local_devices):
+            if not is_local(mesh):
                 raise ValueError(
                     "train.compile_ahead works in one process: this mesh spans "
                     f"{jax.process_count()} processes (set it to False)"
                 )
             # Arguments as the loop passes them: the ES mean replicated on the mesh, and the
             # key placed so too (an uncommitted key would leave its sharding to the compiler).
-            on_mesh = NamedSharding(mesh, P())
+            on_mesh = replicated(mesh)
             compiled = compile_in_background(
                 eval_fn,
                 jax.ShapeDtypeStruct(theta0.shape, theta0.dtype, sharding=on_mesh),
@@ -278,7 +277,7 @@ def make_trainer(
 
             def evaluate(flat_params, generation_index):
                 key = jax.random.fold_in(k_eval, generation_index)
-                return compiled(flat_params, jax.device_put(key, on_mesh))
+                return compiled(flat_params, replicate(key, mesh))
 
     steps = int(cfg.population_size) * int(cfg.episodes_per_member)
     steps *= int(cfg.episode_length_ticks) * int(getattr(env, "n_substeps", 1))
