@@ -1,0 +1,156 @@
+"""The time-to-walk levers table: each lever job of the campaign beside the fast recipe.
+
+A lever is one change to the `fast` preset (one seed, one fresh process, cold cache),
+measured by what counts, time-to-walk, and by where its wall time went: the first
+generation (imports, model, compilation), the steady seconds a generation, what the first
+in-training evaluation added (its compilation), and the worst in-training tracking error at
+the cap when it did not walk. The baseline row is the fast recipe's own seed of the same
+number. Rows come from each run's `time_to_walk_timing.json`, metrics and CPU confirmation
+(`benchmarks.time_to_walk.seed_result`); a job not yet run is listed as pending.
+
+    python -m benchmarks.ttw_levers            # print the table
+    python -m benchmarks.ttw_levers --write    # and put it in benchmarks/RESULTS.md
+
+`--write` replaces the table between its two marker lines, or appends it under a heading
+with the markers when RESULTS.md has none yet.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+from pathlib import Path
+
+from benchmarks import campaign
+from benchmarks import time_to_walk as ttw
+
+BEGIN = "<!-- time-to-walk levers: written by python -m benchmarks.ttw_levers -->"
+END = "<!-- end of time-to-walk levers -->"
+HEADING = "### Time-to-walk levers: the fast recipe, one seed, one change each, cold cache"
+HEADER = (
+    "| lever | change (`--set`) | card | time-to-walk (s) | generations | gen 1 at (s) "
+    "| s / gen | first evaluation (s) | worst in-training tracking at the end (m/s) |\n"
+    "|---|---|---|---:|---:|---:|---:|---:|---:|"
+)
+
+
+def lever_jobs(jobs: list[campaign.Job]) -> list[campaign.Job]:
+    """The time-to-walk jobs under ``levers/``, in campaign order."""
+    return [j for j in jobs if j.kind == "time_to_walk" and j.dir.startswith("levers/")]
+
+
+def baseline_job(jobs: list[campaign.Job], levers: list[campaign.Job]) -> campaign.Job | None:
+    """The fast recipe's own seed that the levers change (same preset and seed, no sets)."""
+    if not levers:
+        return None
+    preset, seed = levers[0]["preset"], levers[0]["seed"]
+    for j in jobs:
+        if j.kind == "time_to_walk" and not j.dir.startswith("levers/") and not j["sets"]:
+            if j["preset"] == preset and j["seed"] == seed:
+                return j
+    return None
+
+
+def breakdown(run: Path) -> dict:
+    """Where a time-to-walk run's wall time went, from its timing file and metrics."""
+    r = ttw.seed_result(run)
+    timing = campaign._json(run / ttw.TIMING_FILE)
+    walls = {int(g): t for g, t in timing["generation_wall_s"].items()}
+    gens = sorted(walls)
+    evals = {c["generation"] for c in r["curve"]}
+    # Steady seconds a generation: the median step between generations with no evaluation
+    # behind them (an evaluation's time lands in the step that ends at its generation).
+    pairs = zip(gens[:-1], gens[1:], strict=True)
+    steps = [walls[b] - walls[a] for a, b in pairs if b not in evals]
+    per_gen = statistics.median(steps) if steps else None
+    first_eval = None
+    if evals and per_gen is not None:
+        g = min(evals)
+        if g - 1 in walls:
+            first_eval = walls[g] - walls[g - 1] - per_gen
+    last = r["curve"][-1] if r["curve"] else None
+    return {
+        "device": timing["device"],
+        "wall_s": r["wall_s"],
+        "cap_s": r["cap_s"],
+        "generations": gens[-1] if gens else 0,
+        "first_generation_s": walls.get(1),
+        "per_generation_s": per_gen,
+        "first_evaluation_s": first_eval,
+        "tracking_at_end_mps": None if last is None else last["tracking_error_max_mps"],
+        "generation": r["generation"],
+    }
+
+
+def _card(device: str) -> str:
+    return device.removeprefix("gpu:").removesuffix(" x1")
+
+
+def _num(x: float | None, fmt: str = "{:.0f}") -> str:
+    return "—" if x is None else fmt.format(x)
+
+
+def row(name: str, sets: list[str], run: Path, state: str) -> str:
+    change = " ".join(f"`{s}`" for s in sets) or "(the fast recipe)"
+    if state != "done" or not (run / ttw.TIMING_FILE).is_file():
+        return f"| {name} | {change} | — | {state} | | | | | |"
+    b = breakdown(run)
+    walked = (
+        f"**{b['wall_s']:.0f}** (gen {b['generation']})"
+        if b["wall_s"] is not None
+        else f"not within {b['cap_s']:.0f}"
+    )
+    end = "walked" if b["wall_s"] is not None else _num(b["tracking_at_end_mps"], "{:.3f}")
+    return (
+        f"| {name} | {change} | {_card(b['device'])} | {walked} | {b['generations']} "
+        f"| {_num(b['first_generation_s'])} | {_num(b['per_generation_s'], '{:.1f}')} "
+        f"| {_num(b['first_evaluation_s'])} | {end} |"
+    )
+
+
+def table(jobs: list[campaign.Job], root: Path) -> str:
+    levers = lever_jobs(jobs)
+    if not levers:
+        raise campaign.CampaignError("the campaign has no time-to-walk job under levers/")
+    rows = []
+    base = baseline_job(jobs, levers)
+    if base is not None:
+        rows.append(row(base.name, [], campaign.run_dir(base, root), campaign.state(base, root)))
+    for j in levers:
+        rows.append(row(j.name, j["sets"], campaign.run_dir(j, root), campaign.state(j, root)))
+    return "\n".join([HEADER, *rows])
+
+
+def write(text: str, results_md: Path) -> None:
+    """Put `text` between the markers of `results_md`, or append it with them."""
+    block = f"{BEGIN}\n{text}\n{END}"
+    md = results_md.read_text()
+    if BEGIN in md and END in md:
+        head, rest = md.split(BEGIN, 1)
+        md = head + block + rest.split(END, 1)[1]
+    else:
+        md = md.rstrip("\n") + f"\n\n{HEADING}\n\n{block}\n"
+    results_md.write_text(md)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--campaign", type=Path, default=campaign.TOML)
+    p.add_argument("--root", type=Path, default=campaign.CAMPAIGN_DIR)
+    p.add_argument("--write", action="store_true", help="put it in benchmarks/RESULTS.md")
+    p.add_argument("--results-md", type=Path, default=campaign.HERE / "RESULTS.md")
+    args = p.parse_args(argv)
+    try:
+        text = table(campaign.load(args.campaign), args.root)
+    except campaign.CampaignError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(text)
+    if args.write:
+        write(text, args.results_md)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
