@@ -242,14 +242,18 @@ def report(args) -> Path:
     if not results:
         raise SystemExit(f"no method runs under {args.out}")
     first = next(iter(results.values()))
-    device = re.sub(r"[^A-Za-z0-9_.-]+", "_", first["device"])
+    # The methods are compared on one kind of card; a report over runs on different cards
+    # says so in its JSON and its line rather than naming the first card only.
+    devices = sorted({r["device"] for r in results.values()})
+    device = re.sub(r"[^A-Za-z0-9_.-]+", "_", first["device"] if len(devices) == 1 else "mixed")
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     ttw.RESULTS_DIR.mkdir(exist_ok=True)
     png = plot(results, ttw.RESULTS_DIR / f"rl_baselines-{stamp}-{device}.png")
     timing = json.loads((method_dir(args.out, next(iter(results))) / ttw.TIMING_FILE).read_text())
     payload = {
         "date": date.today().isoformat(),
-        "device": first["device"],
+        "device": first["device"] if len(devices) == 1 else "mixed",
+        "devices": devices,
         "versions": timing["versions"],
         "seed": args.seed,
         "acceptance": ttw.ACCEPTANCE,
@@ -272,8 +276,12 @@ def report(args) -> Path:
         )
 
     parts = ", ".join(f"{m} {fmt(r)}" for m, r in results.items())
+    cards = first["device"]
+    if len(devices) > 1:
+        each = ", ".join(f"{m} on {r['device']}" for m, r in results.items())
+        cards = f"different cards ({each}), not a like-for-like comparison"
     line = (
-        f"- {payload['date']} `rl_baselines` on {first['device']} (jax "
+        f"- {payload['date']} `rl_baselines` on {cards} (jax "
         f"{timing['versions']['jax']}, brax {timing['versions']['brax']}), seed {args.seed}, "
         f"{budget:.0f} s budget each, cold cache: time to a policy passing in MJX and the "
         f"full model: {parts} [{path.name}]\n"

@@ -85,6 +85,23 @@ def test_report_has_every_method_with_its_time_to_walk(tmp_path, monkeypatch):
     assert (tmp_path / "results" / data["plot"]).is_file()
     line = (tmp_path / "RESULTS.md").read_text()
     assert "hzd_es 150 s" in line and "ppo_mlp no walk" in line
+    assert data["devices"] == ["gpu:NVIDIA H100 x1"] and "different cards" not in line
+
+
+def test_report_over_methods_run_on_different_cards_says_so(tmp_path, monkeypatch):
+    monkeypatch.setattr(ttw, "RESULTS_DIR", tmp_path / "results")
+    monkeypatch.setattr(ttw, "RESULTS_MD", tmp_path / "RESULTS.md")
+    out = tmp_path / "rl"
+    _fake_run(out, "hzd_es", [0.3, 0.2], set(), {})
+    run = _fake_run(out, "ppo_mlp", [1.0, 0.5], set(), {})
+    timing = json.loads((run / ttw.TIMING_FILE).read_text())
+    (run / ttw.TIMING_FILE).write_text(json.dumps({**timing, "device": "gpu:NVIDIA H200 x1"}))
+    path = rlb.report(SimpleNamespace(out=out, seed=0, budget_s=900.0))
+    data = json.loads(path.read_text())
+    assert data["device"] == "mixed" and "mixed" in path.name
+    assert data["devices"] == ["gpu:NVIDIA H100 x1", "gpu:NVIDIA H200 x1"]
+    line = (tmp_path / "RESULTS.md").read_text()
+    assert "ppo_mlp on gpu:NVIDIA H200 x1" in line and "not a like-for-like" in line
 
 
 def test_confirmer_uses_a_ppo_runs_candidate_file(tmp_path, monkeypatch):
