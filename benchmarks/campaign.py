@@ -80,6 +80,10 @@ _DEFAULTS = {
     "rl_baseline": {"grace_s": 20.0, "confirm_wait_s": 60.0, "preset": "fast", "sets": []},
     "command": {"produces": []},
 }
+#: Every kind may set environment variables of its GPU process (e.g. XLA_FLAGS for a lever);
+#: they replace the call's own values of the same names.
+for _kind_defaults in _DEFAULTS.values():
+    _kind_defaults["env"] = {}
 _REQUIRED = {
     "time_to_walk": ("preset", "seed", "cap_s"),
     "es_train": ("preset", "train_budget_s"),
@@ -151,6 +155,11 @@ def load(path: Path = TOML) -> list[Job]:
             raise CampaignError(f"{where}: the name {table['name']!r} is used twice")
         if Path(table["dir"]).is_absolute() or ".." in Path(table["dir"]).parts:
             raise CampaignError(f"{where}: dir must be relative, inside the campaign folder")
+        env = table.get("env", {})
+        if not isinstance(env, dict) or not all(
+            isinstance(k, str) and isinstance(v, str) for k, v in env.items()
+        ):
+            raise CampaignError(f"{where}: env must be a table of strings, got {env!r}")
         seen.add(table["name"])
         spec = {**_DEFAULTS[kind], **table}
         jobs.append(Job(table["name"], kind, table["dir"], spec))
@@ -451,14 +460,16 @@ def gpu(jobs: list[Job], root: Path, seconds: float, out: Path, t0: float | None
             continue
         budget = left()
         argv = train_argv(job, root, budget)
-        print(f"campaign: {job.name} ({s}), {budget:.0f} s left: {' '.join(argv)}", flush=True)
+        shown = " ".join([*(f"{k}={v}" for k, v in job["env"].items()), *argv])
+        print(f"campaign: {job.name} ({s}), {budget:.0f} s left: {shown}", flush=True)
         job.path(root).mkdir(parents=True, exist_ok=True)
         run = run_dir(job, root)
         if job.kind == "es_train" and run.exists() and not (run / "checkpoints").is_dir():
             shutil.rmtree(run)  # a call cut off before its first checkpoint: start again
         log = out / f"{job.name}.log"
         gen_before = _last_generation(run_dir(job, root))
-        result = run_timed(argv, log, budget - 5.0)
+        env = dict(os.environ, **job["env"]) if job["env"] else None
+        result = run_timed(argv, log, budget - 5.0, env=env)
         entry = {"job": job.name, **result}
         if job.kind == "es_train":
             _append_call(job, root, record, result, gen_before)

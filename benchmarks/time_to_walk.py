@@ -116,6 +116,8 @@ def train_seed(out: Path, seed: int, args, confirmers: list, train_command=None)
             "sets": list(args.set or []),
             "cap_s": args.cap_s,
             "cold_cache": True,
+            # A lever may be an XLA flag rather than a setting: the run's flags, "" for none.
+            "xla_flags": os.environ.get("XLA_FLAGS", ""),
             "device": device,
             "versions": versions,
             "returncode": rc,

@@ -29,8 +29,9 @@ BEGIN = "<!-- time-to-walk levers: written by python -m benchmarks.ttw_levers --
 END = "<!-- end of time-to-walk levers -->"
 HEADING = "### Time-to-walk levers: the fast recipe, one seed, one change each, cold cache"
 HEADER = (
-    "| lever | change (`--set`) | card | time-to-walk (s) | generations | gen 1 at (s) "
-    "| s / gen | first evaluation (s) | worst in-training tracking at the end (m/s) |\n"
+    "| lever | change (`--set`, environment) | card | time-to-walk (s) | generations "
+    "| gen 1 at (s) | s / gen | first evaluation (s) "
+    "| worst in-training tracking at the end (m/s) |\n"
     "|---|---|---|---:|---:|---:|---:|---:|---:|"
 )
 
@@ -46,7 +47,8 @@ def baseline_job(jobs: list[campaign.Job], levers: list[campaign.Job]) -> campai
         return None
     preset, seed = levers[0]["preset"], levers[0]["seed"]
     for j in jobs:
-        if j.kind == "time_to_walk" and not j.dir.startswith("levers/") and not j["sets"]:
+        plain = not j["sets"] and not j["env"]
+        if j.kind == "time_to_walk" and not j.dir.startswith("levers/") and plain:
             if j["preset"] == preset and j["seed"] == seed:
                 return j
     return None
@@ -91,8 +93,9 @@ def _num(x: float | None, fmt: str = "{:.0f}") -> str:
     return "—" if x is None else fmt.format(x)
 
 
-def row(name: str, sets: list[str], run: Path, state: str) -> str:
-    change = " ".join(f"`{s}`" for s in sets) or "(the fast recipe)"
+def row(name: str, sets: list[str], run: Path, state: str, env: dict | None = None) -> str:
+    changes = [*(f"{k}={v}" for k, v in (env or {}).items()), *sets]
+    change = " ".join(f"`{c}`" for c in changes) or "(the fast recipe)"
     if state != "done" or not (run / ttw.TIMING_FILE).is_file():
         return f"| {name} | {change} | — | {state} | | | | | |"
     b = breakdown(run)
@@ -118,7 +121,8 @@ def table(jobs: list[campaign.Job], root: Path) -> str:
     if base is not None:
         rows.append(row(base.name, [], campaign.run_dir(base, root), campaign.state(base, root)))
     for j in levers:
-        rows.append(row(j.name, j["sets"], campaign.run_dir(j, root), campaign.state(j, root)))
+        run, state = campaign.run_dir(j, root), campaign.state(j, root)
+        rows.append(row(j.name, j["sets"], run, state, j["env"]))
     return "\n".join([HEADER, *rows])
 
 

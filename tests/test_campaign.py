@@ -107,6 +107,10 @@ def test_load_names_the_bad_job_and_field(tmp_path):
             '[[job]]\nname="a"\nkind="command"\ndir="a"\ncommand=[]\nbudget_s=1\n' * 2,
             "used twice",
         ),
+        (
+            '[[job]]\nname="a"\nkind="command"\ndir="a"\ncommand=[]\nbudget_s=1\nenv={X=1}\n',
+            "env must be a table of strings",
+        ),
     ]:
         bad.write_text(text)
         with pytest.raises(campaign.CampaignError, match="job 1|job 2") as err:
@@ -166,6 +170,23 @@ def test_a_job_that_does_not_fit_the_call_is_left_for_later(setup):
     assert "big" not in ran and "es" in ran
     assert not (tmp / "o" / "big.tgz").exists()
     assert json.loads((tmp / "o" / "campaign_call.json").read_text())["jobs"]
+
+
+def test_a_jobs_env_reaches_its_process_and_replaces_the_calls(tmp_path, monkeypatch):
+    monkeypatch.setenv("LEVER_FLAG", "the call's own")
+    path = tmp_path / "c.toml"
+    write = "import os, sys; open(sys.argv[1], 'w').write(os.environ['LEVER_FLAG'])"
+    path.write_text(
+        f'[[job]]\nname="a"\nkind="command"\ndir="a"\nbudget_s=30\nproduces=["x"]\n'
+        f"command={json.dumps([sys.executable, '-c', write, '{dir}/x'])}\n"
+        'env={LEVER_FLAG="--xla_flag=0"}\n'
+    )
+    jobs = campaign.load(path)
+    root = tmp_path / "root"
+    record = campaign.gpu(jobs, root, 100.0, tmp_path / "out")
+    assert [j["job"] for j in record["jobs"]] == ["a"]
+    assert (root / "a" / "x").read_text() == "--xla_flag=0"
+    assert campaign.state(jobs[0], root) == "done"
 
 
 def test_blocked_until_its_needs_exist(tmp_path):

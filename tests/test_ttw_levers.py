@@ -37,6 +37,7 @@ preset = "fast"
 seed = 0
 cap_s = 330
 sets = ["train.population_size=1024"]
+env = { XLA_FLAGS = "--xla_gpu_autotune_level=0" }
 """
 
 
@@ -102,7 +103,8 @@ def test_table_has_the_baseline_first_then_each_lever(jobs_root):
     # lever a walked at generation 10: its wall time from process start, bold
     assert f"**{80.0 + 9 * 7.0 + 2.0 + 5.0:.0f}** (gen 10)" in a and a.endswith("| walked |")
     assert "| 2 |" in a  # the first evaluation cost 2 s beyond a generation
-    assert b.startswith("| lever_b | `train.population_size=1024` | — | pending |")
+    change = "`XLA_FLAGS=--xla_gpu_autotune_level=0` `train.population_size=1024`"
+    assert b.startswith(f"| lever_b | {change} | — | pending |")
 
 
 def test_write_replaces_the_table_between_its_markers(jobs_root, tmp_path):
