@@ -69,9 +69,12 @@ CALLS_FILE = "calls.jsonl"
 REPORT_FILE = "report.json"
 #: Seconds a call keeps back for packing and the transfer of what it brings back.
 MARGIN_S = 20.0
-#: What an ES call spends outside its training loop: imports, model, compilation (60-100 s a
-#: stage on an H100/H200, README), the last evaluation and checkpoint.
-ES_OVERHEAD_S = 120.0
+#: What an ES call's process spends beyond its `train.max_wall_time_s`: imports and model
+#: before the training clock starts, the last evaluation and checkpoint after it stops. Over
+#: the ten ES calls of 2026-12-21/23 (H100 and H200) it was 21-27 s, and 50-69 s in the four
+#: short calls whose final evaluation compiled for the first time; 80 s covers both, and a
+#: process that still overruns is stopped with SIGINT (a checkpoint) 5 s before its budget.
+ES_OVERHEAD_S = 80.0
 #: A GPU file limit of the lending tool: 8 files of at most 16 MiB come back from a call.
 MAX_BACK_BYTES = 16 * 2**20
 _DEFAULTS = {
