@@ -461,6 +461,13 @@ def gpu(jobs: list[Job], root: Path, seconds: float, out: Path, t0: float | None
         if job.estimate_s > left():
             print(f"campaign: {job.name} needs {job.estimate_s:.0f} s, {left():.0f} s left")
             continue
+        other = other_card(job, jobs, root, record["device"])
+        if other:
+            print(
+                f"campaign: {job.name} waits for a {other} (its group ran there; this is a "
+                f"{record['device']})"
+            )
+            continue
         budget = left()
         argv = train_argv(job, root, budget)
         shown = " ".join([*(f"{k}={v}" for k, v in job["env"].items()), *argv])
@@ -509,6 +516,20 @@ def _append_call(job: Job, root: Path, record: dict, result: dict, gen_before: i
     }
     with (job.path(root) / CALLS_FILE).open("a") as f:
         f.write(json.dumps(line) + "\n")
+
+
+def other_card(job: Job, jobs: list[Job], root: Path, device: str) -> str | None:
+    """The card the rest of a head-to-head group ran on, when it is not `device` (the
+    methods compare on one kind of card, so a method waits for that one); else None."""
+    if job.kind != "rl_baseline":
+        return None
+    from benchmarks import time_to_walk as ttw
+
+    for j in jobs:
+        timing = _json(run_dir(j, root) / ttw.TIMING_FILE) if j.dir == job.dir else None
+        if j is not job and timing and device not in timing["device"]:
+            return timing["device"]
+    return None
 
 
 def _gpu_name() -> str:

@@ -189,6 +189,32 @@ def test_a_jobs_env_reaches_its_process_and_replaces_the_calls(tmp_path, monkeyp
     assert campaign.state(jobs[0], root) == "done"
 
 
+def test_a_head_to_head_method_waits_for_the_card_its_group_ran_on(tmp_path, monkeypatch):
+    from benchmarks import time_to_walk as ttw
+
+    path = tmp_path / "c.toml"
+    path.write_text(
+        "".join(
+            f'[[job]]\nname="{m}"\nkind="rl_baseline"\ndir="rl"\nmethod="{m}"\n'
+            "budget_s=10\ngrace_s=0\nconfirm_wait_s=0\n"
+            for m in ("hzd_es", "ppo_hzd")
+        )
+    )
+    jobs = campaign.load(path)
+    root = tmp_path / "root"
+    ran = campaign.run_dir(jobs[0], root)
+    ran.mkdir(parents=True)
+    (ran / ttw.TIMING_FILE).write_text(json.dumps({"device": "gpu:NVIDIA H100 80GB HBM3 x1"}))
+    assert campaign.other_card(jobs[1], jobs, root, "NVIDIA H100 80GB HBM3") is None
+    assert campaign.other_card(jobs[1], jobs, root, "NVIDIA H200") == (
+        "gpu:NVIDIA H100 80GB HBM3 x1"
+    )
+    monkeypatch.setattr(campaign, "_gpu_name", lambda: "NVIDIA H200")
+    monkeypatch.setattr(campaign, "run_timed", lambda *a, **k: pytest.fail("it ran"))
+    record = campaign.gpu(jobs, root, 1000.0, tmp_path / "out")
+    assert record["jobs"] == [] and campaign.state(jobs[1], root) == "pending"
+
+
 def test_blocked_until_its_needs_exist(tmp_path):
     path = tmp_path / "c.toml"
     path.write_text(
