@@ -526,8 +526,10 @@ def other_card(job: Job, jobs: list[Job], root: Path, device: str) -> str | None
     from benchmarks import time_to_walk as ttw
 
     for j in jobs:
-        timing = _json(run_dir(j, root) / ttw.TIMING_FILE) if j.dir == job.dir else None
-        if j is not job and timing and device not in timing["device"]:
+        if j is job or j.dir != job.dir:
+            continue
+        timing = _json(run_dir(j, root) / ttw.TIMING_FILE)
+        if timing and device not in timing["device"]:
             return timing["device"]
     return None
 

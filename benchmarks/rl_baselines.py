@@ -245,14 +245,15 @@ def report(args) -> Path:
     # The methods are compared on one kind of card; a report over runs on different cards
     # says so in its JSON and its line rather than naming the first card only.
     devices = sorted({r["device"] for r in results.values()})
-    device = re.sub(r"[^A-Za-z0-9_.-]+", "_", first["device"] if len(devices) == 1 else "mixed")
+    card = first["device"] if len(devices) == 1 else "mixed"
+    device = re.sub(r"[^A-Za-z0-9_.-]+", "_", card)
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     ttw.RESULTS_DIR.mkdir(exist_ok=True)
     png = plot(results, ttw.RESULTS_DIR / f"rl_baselines-{stamp}-{device}.png")
     timing = json.loads((method_dir(args.out, next(iter(results))) / ttw.TIMING_FILE).read_text())
     payload = {
         "date": date.today().isoformat(),
-        "device": first["device"] if len(devices) == 1 else "mixed",
+        "device": card,
         "devices": devices,
         "versions": timing["versions"],
         "seed": args.seed,
