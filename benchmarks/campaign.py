@@ -464,8 +464,8 @@ def gpu(jobs: list[Job], root: Path, seconds: float, out: Path, t0: float | None
         other = other_card(job, jobs, root, record["device"])
         if other:
             print(
-                f"campaign: {job.name} waits for a {other} (its group ran there; this is a "
-                f"{record['device']})"
+                f"campaign: {job.name} waits for a {other} (what it is compared with ran "
+                f"there; this is a {record['device']})"
             )
             continue
         budget = left()
@@ -518,16 +518,38 @@ def _append_call(job: Job, root: Path, record: dict, result: dict, gen_before: i
         f.write(json.dumps(line) + "\n")
 
 
+def is_lever(job: Job) -> bool:
+    """A time-to-walk lever: one seed of a recipe with one change, under ``levers/``."""
+    return job.kind == "time_to_walk" and job.dir.startswith("levers/")
+
+
+def lever_baseline(lever: Job, jobs: list[Job]) -> Job | None:
+    """The recipe's own seed that `lever` changes (same preset and seed, no sets or env)."""
+    for j in jobs:
+        plain = not j["sets"] and not j["env"]
+        if j.kind == "time_to_walk" and not is_lever(j) and plain:
+            if j["preset"] == lever["preset"] and j["seed"] == lever["seed"]:
+                return j
+    return None
+
+
+def compared_with(job: Job, jobs: list[Job]) -> list[Job]:
+    """The jobs whose numbers `job`'s are set beside, so all must run on one kind of card:
+    the rest of a head-to-head group, or a lever's baseline seed."""
+    if job.kind == "rl_baseline":
+        return [j for j in jobs if j is not job and j.dir == job.dir]
+    if is_lever(job):
+        base = lever_baseline(job, jobs)
+        return [base] if base is not None else []
+    return []
+
+
 def other_card(job: Job, jobs: list[Job], root: Path, device: str) -> str | None:
-    """The card the rest of a head-to-head group ran on, when it is not `device` (the
-    methods compare on one kind of card, so a method waits for that one); else None."""
-    if job.kind != "rl_baseline":
-        return None
+    """The card the jobs `job` is compared with ran on, when it is not `device` (timings
+    compare on one kind of card, so the job waits for that one); else None."""
     from benchmarks import time_to_walk as ttw
 
-    for j in jobs:
-        if j is job or j.dir != job.dir:
-            continue
+    for j in compared_with(job, jobs):
         timing = _json(run_dir(j, root) / ttw.TIMING_FILE)
         if timing and device not in timing["device"]:
             return timing["device"]

@@ -38,20 +38,12 @@ HEADER = (
 
 def lever_jobs(jobs: list[campaign.Job]) -> list[campaign.Job]:
     """The time-to-walk jobs under ``levers/``, in campaign order."""
-    return [j for j in jobs if j.kind == "time_to_walk" and j.dir.startswith("levers/")]
+    return [j for j in jobs if campaign.is_lever(j)]
 
 
 def baseline_job(jobs: list[campaign.Job], levers: list[campaign.Job]) -> campaign.Job | None:
     """The fast recipe's own seed that the levers change (same preset and seed, no sets)."""
-    if not levers:
-        return None
-    preset, seed = levers[0]["preset"], levers[0]["seed"]
-    for j in jobs:
-        plain = not j["sets"] and not j["env"]
-        if j.kind == "time_to_walk" and not j.dir.startswith("levers/") and plain:
-            if j["preset"] == preset and j["seed"] == seed:
-                return j
-    return None
+    return campaign.lever_baseline(levers[0], jobs) if levers else None
 
 
 def breakdown(run: Path) -> dict:

@@ -215,6 +215,31 @@ def test_a_head_to_head_method_waits_for_the_card_its_group_ran_on(tmp_path, mon
     assert record["jobs"] == [] and campaign.state(jobs[1], root) == "pending"
 
 
+def test_a_lever_waits_for_the_card_its_baseline_ran_on(tmp_path):
+    from benchmarks import time_to_walk as ttw
+
+    path = tmp_path / "c.toml"
+    path.write_text(
+        '[[job]]\nname="base"\nkind="time_to_walk"\ndir="ttw"\npreset="fast"\nseed=0\n'
+        'cap_s=10\n[[job]]\nname="other_seed"\nkind="time_to_walk"\ndir="ttw"\n'
+        'preset="fast"\nseed=1\ncap_s=10\n[[job]]\nname="lever"\nkind="time_to_walk"\n'
+        'dir="levers/x"\npreset="fast"\nseed=0\ncap_s=10\nsets=["train.eval_every=5"]\n'
+    )
+    base, other_seed, lever = campaign.load(path)
+    root = tmp_path / "root"
+    assert campaign.compared_with(lever, [base, other_seed, lever]) == [base]
+    assert campaign.compared_with(base, [base, other_seed, lever]) == []
+    # Before the baseline has run, any card will do.
+    assert campaign.other_card(lever, [base, other_seed, lever], root, "NVIDIA H200") is None
+    ran = campaign.run_dir(base, root)
+    ran.mkdir(parents=True)
+    (ran / ttw.TIMING_FILE).write_text(json.dumps({"device": "gpu:NVIDIA H100 80GB HBM3 x1"}))
+    jobs = [base, other_seed, lever]
+    assert campaign.other_card(lever, jobs, root, "NVIDIA H100 80GB HBM3") is None
+    assert campaign.other_card(lever, jobs, root, "NVIDIA H200") == "gpu:NVIDIA H100 80GB HBM3 x1"
+    assert campaign.other_card(other_seed, jobs, root, "NVIDIA H200") is None
+
+
 def test_blocked_until_its_needs_exist(tmp_path):
     path = tmp_path / "c.toml"
     path.write_text(
