@@ -23,6 +23,9 @@ Kinds (fields of a ``[[job]]`` table; ``name``, ``kind`` and ``dir`` always):
   optional ``sets``, ``grace_s`` 20, ``confirm_wait_s`` 60): a fresh process with a cold
   compilation cache, its candidates judged on the GPU machine's spare cores while it trains.
   Jobs sharing a ``dir`` are one group: `time_to_walk report` runs once all are done.
+  ``same_run_as`` (the name of an earlier job that ran this very program: same preset,
+  seed, cap and sets, e.g. the head-to-head's ``hzd_es``) makes the seed that job's run: it
+  is never run on the GPU, and `confirm` copies the other job's run in once that is done.
 * ``es_train``: `python -m hzd_mjx.train` (``preset``, optional ``init_params``, ``sets``)
   for ``train_budget_s`` of training over as many calls as it takes (``--resume`` from the run
   directory carried in with the call; ``min_call_s`` 150, the least worth a start). Every
@@ -163,6 +166,11 @@ def load(path: Path = TOML) -> list[Job]:
             isinstance(k, str) and isinstance(v, str) for k, v in env.items()
         ):
             raise CampaignError(f"{where}: env must be a table of strings, got {env!r}")
+        same = table.get("same_run_as")
+        if same is not None and (kind != "time_to_walk" or same not in seen):
+            raise CampaignError(
+                f"{where}: same_run_as must name an earlier job, on a time_to_walk job"
+            )
         seen.add(table["name"])
         spec = {**_DEFAULTS[kind], **table}
         jobs.append(Job(table["name"], kind, table["dir"], spec))
@@ -242,12 +250,25 @@ def _candidates_judged(run: Path) -> bool:
     return set(ttw.candidates(run)) <= set(results)
 
 
-def state(job: Job, root: Path) -> str:
-    """One of `STATES`, from the files under the job's directory."""
+def source_job(job: Job, jobs: list[Job]) -> Job | None:
+    """The job whose run `job` is (``same_run_as``), else None."""
+    name = job.spec.get("same_run_as")
+    return None if name is None else _by_name(jobs)[name]
+
+
+def state(job: Job, root: Path, jobs: list[Job] | None = None) -> str:
+    """One of `STATES`, from the files under the job's directory (a ``same_run_as`` job
+    whose run is not copied in yet: ``trained`` once its source is done, else ``pending``;
+    it needs `jobs` to find the source)."""
     run = run_dir(job, root)
     if job.kind in ("time_to_walk", "rl_baseline"):
         from benchmarks import time_to_walk as ttw
 
+        if "same_run_as" in job.spec and not (run / ttw.TIMING_FILE).is_file():
+            if jobs is None:
+                raise CampaignError(f"{job.name}: its state needs the campaign's jobs")
+            done = state(source_job(job, jobs), root, jobs) == "done"
+            return "trained" if done else "pending"
         if (run / ttw.TIMING_FILE).is_file():
             if not _candidates_judged(run):
                 return "trained"
@@ -269,7 +290,7 @@ def state(job: Job, root: Path) -> str:
 def status_table(jobs: list[Job], root: Path) -> str:
     rows = ["| job | kind | state | estimate (s) | note |", "|---|---|---|---:|---|"]
     for job in jobs:
-        s = state(job, root)
+        s = state(job, root, jobs)
         note = ""
         if s == "blocked":
             note = "needs " + ", ".join(missing_needs(job))
@@ -455,7 +476,9 @@ def gpu(jobs: list[Job], root: Path, seconds: float, out: Path, t0: float | None
         return seconds - (time.perf_counter() - t0) - MARGIN_S
 
     for job in jobs:
-        s = state(job, root)
+        if "same_run_as" in job.spec:
+            continue  # another job's run: nothing of its own to run
+        s = state(job, root, jobs)
         if s not in ("pending", "partial"):
             continue
         if job.estimate_s > left():
@@ -484,7 +507,7 @@ def gpu(jobs: list[Job], root: Path, seconds: float, out: Path, t0: float | None
         if job.kind == "es_train":
             _append_call(job, root, record, result, gen_before)
         pack(job, root, out)
-        entry["state_after"] = state(job, root)
+        entry["state_after"] = state(job, root, jobs)
         record["jobs"].append(entry)
         (out / "campaign_call.json").write_text(json.dumps(record, indent=2))
         print(f"campaign: {job.name} -> {entry['state_after']} (rc {result['returncode']})")
@@ -535,13 +558,14 @@ def lever_baseline(lever: Job, jobs: list[Job]) -> Job | None:
 
 def compared_with(job: Job, jobs: list[Job]) -> list[Job]:
     """The jobs whose numbers `job`'s are set beside, so all must run on one kind of card:
-    the rest of a head-to-head group, or a lever's baseline seed."""
-    if job.kind == "rl_baseline":
-        return [j for j in jobs if j is not job and j.dir == job.dir]
+    the other seeds of a time-to-walk group or methods of a head-to-head, or a lever's
+    baseline seed (a ``same_run_as`` job stands for its source)."""
     if is_lever(job):
         base = lever_baseline(job, jobs)
-        return [base] if base is not None else []
-    return []
+        peers = [base] if base is not None else []
+    else:
+        peers = [j for j in jobs if j is not job and j.kind == job.kind and j.dir == job.dir]
+    return [source_job(j, jobs) or j for j in peers]
 
 
 def other_card(job: Job, jobs: list[Job], root: Path, device: str) -> str | None:
@@ -647,8 +671,14 @@ def confirm(jobs: list[Job], root: Path, cpu_jobs: int = 1, quick: bool = False)
     """CPU confirmation in both simulators of every trained job, then the reports of the
     groups that are complete, then shipping under experiments/."""
     for job in jobs:
-        if state(job, root) != "trained":
+        if state(job, root, jobs) != "trained":
             continue
+        source = source_job(job, jobs)
+        if source is not None and not run_dir(job, root).exists():
+            print(f"campaign: {job.name} is the run of {source.name}: copied in", flush=True)
+            shutil.copytree(run_dir(source, root), run_dir(job, root))
+            if state(job, root, jobs) == "done":
+                continue
         d = str(job.path(root))
         q = ["--quick"] if quick else []
         if job.kind == "time_to_walk":
@@ -684,7 +714,7 @@ def report_groups(jobs: list[Job], root: Path) -> list[Path]:
     written = []
     for (kind, d), members in groups.items():
         marker = root / d / REPORT_FILE
-        if marker.is_file() or any(state(j, root) != "done" for j in members):
+        if marker.is_file() or any(state(j, root, jobs) != "done" for j in members):
             continue
         if kind == "time_to_walk":
             from benchmarks import time_to_walk as ttw

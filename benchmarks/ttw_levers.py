@@ -111,9 +111,11 @@ def table(jobs: list[campaign.Job], root: Path) -> str:
     rows = []
     base = baseline_job(jobs, levers)
     if base is not None:
-        rows.append(row(base.name, [], campaign.run_dir(base, root), campaign.state(base, root)))
+        rows.append(
+            row(base.name, [], campaign.run_dir(base, root), campaign.state(base, root, jobs))
+        )
     for j in levers:
-        run, state = campaign.run_dir(j, root), campaign.state(j, root)
+        run, state = campaign.run_dir(j, root), campaign.state(j, root, jobs)
         rows.append(row(j.name, j["sets"], run, state, j["env"]))
     return "\n".join([HEADER, *rows])
 

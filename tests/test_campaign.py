@@ -111,6 +111,11 @@ def test_load_names_the_bad_job_and_field(tmp_path):
             '[[job]]\nname="a"\nkind="command"\ndir="a"\ncommand=[]\nbudget_s=1\nenv={X=1}\n',
             "env must be a table of strings",
         ),
+        (
+            '[[job]]\nname="a"\nkind="time_to_walk"\ndir="a"\npreset="fast"\nseed=0\ncap_s=1\n'
+            'same_run_as="later"\n',
+            "same_run_as must name an earlier job",
+        ),
     ]:
         bad.write_text(text)
         with pytest.raises(campaign.CampaignError, match="job 1|job 2") as err:
@@ -228,7 +233,7 @@ def test_a_lever_waits_for_the_card_its_baseline_ran_on(tmp_path):
     base, other_seed, lever = campaign.load(path)
     root = tmp_path / "root"
     assert campaign.compared_with(lever, [base, other_seed, lever]) == [base]
-    assert campaign.compared_with(base, [base, other_seed, lever]) == []
+    assert campaign.compared_with(base, [base, other_seed, lever]) == [other_seed]
     # Before the baseline has run, any card will do.
     assert campaign.other_card(lever, [base, other_seed, lever], root, "NVIDIA H200") is None
     ran = campaign.run_dir(base, root)
@@ -237,7 +242,53 @@ def test_a_lever_waits_for_the_card_its_baseline_ran_on(tmp_path):
     jobs = [base, other_seed, lever]
     assert campaign.other_card(lever, jobs, root, "NVIDIA H100 80GB HBM3") is None
     assert campaign.other_card(lever, jobs, root, "NVIDIA H200") == "gpu:NVIDIA H100 80GB HBM3 x1"
-    assert campaign.other_card(other_seed, jobs, root, "NVIDIA H200") is None
+    # The seeds of a time-to-walk group give one median on one card, too.
+    assert campaign.other_card(other_seed, jobs, root, "NVIDIA H200") == (
+        "gpu:NVIDIA H100 80GB HBM3 x1"
+    )
+
+
+def test_a_seed_that_is_another_jobs_run_is_copied_in_not_run(tmp_path, monkeypatch):
+    from benchmarks import time_to_walk as ttw
+
+    path = tmp_path / "c.toml"
+    path.write_text(
+        '[[job]]\nname="h2h"\nkind="rl_baseline"\ndir="rl"\nmethod="hzd_es"\nbudget_s=10\n'
+        '[[job]]\nname="s0"\nkind="time_to_walk"\ndir="ttw"\npreset="fast"\nseed=0\n'
+        'cap_s=10\nsame_run_as="h2h"\n'
+        '[[job]]\nname="s1"\nkind="time_to_walk"\ndir="ttw"\npreset="fast"\nseed=1\n'
+        "cap_s=10\n"
+    )
+    jobs = campaign.load(path)
+    h2h, s0, s1 = jobs
+    root = tmp_path / "root"
+    with pytest.raises(campaign.CampaignError, match="needs the campaign's jobs"):
+        campaign.state(s0, root)
+    assert campaign.state(s0, root, jobs) == "pending"
+    # Never run on the GPU, even while pending.
+    monkeypatch.setattr(campaign, "_gpu_name", lambda: "NVIDIA H100 80GB HBM3")
+    ran = []
+    monkeypatch.setattr(
+        campaign, "run_timed", lambda argv, *a, **k: ran.append(argv) or {"returncode": 1}
+    )
+    monkeypatch.setattr(campaign, "pack", lambda *a: None)
+    campaign.gpu([h2h, s0], root, 1000.0, tmp_path / "out")
+    assert len(ran) == 1 and "hzd_es" in ran[0]
+    # The source done (timed, its candidate passed, evaluated): s0 is trained, then copied.
+    src = campaign.run_dir(h2h, root)
+    src.mkdir(parents=True)
+    (src / ttw.TIMING_FILE).write_text(json.dumps({"device": "gpu:NVIDIA H100 80GB HBM3 x1"}))
+    (src / ttw.CONFIRM_FILE).write_text(json.dumps({"9": {"passes_mjx": 1, "passes_full": 1}}))
+    (src / "evaluation.json").write_text("{}")
+    assert campaign.state(h2h, root, jobs) == "done"
+    assert campaign.state(s0, root, jobs) == "trained"
+    # s1 waits for the card its group's seed 0 ran on, before that seed is copied in.
+    assert campaign.other_card(s1, jobs, root, "NVIDIA H200") == "gpu:NVIDIA H100 80GB HBM3 x1"
+    monkeypatch.setattr(campaign.subprocess, "run", lambda *a, **k: pytest.fail("ran"))
+    monkeypatch.setattr(campaign, "report_groups", lambda *a: [])
+    campaign.confirm([h2h, s0], root)
+    assert (campaign.run_dir(s0, root) / ttw.CONFIRM_FILE).is_file()
+    assert campaign.state(s0, root, jobs) == "done"
 
 
 def test_blocked_until_its_needs_exist(tmp_path):
