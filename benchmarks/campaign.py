@@ -411,11 +411,20 @@ def run_timed(argv: list[str], log: Path, timeout_s: float, env: dict | None = N
 def compact_run(run: Path, keep_latest: bool = True) -> None:
     """Exports each candidate generation's policy (a kept checkpoint whose in-training
     evaluation met the tracking bar) to ``params_gen<N>.npz`` and removes the checkpoints but
-    the latest: what is left is what a confirmation and a resume need."""
+    the latest: what is left is what a confirmation and a resume need. A PPO run (no
+    checkpoints: it cannot resume) keeps the ``params_gen<N>.npz`` of its candidates and its
+    latest ``params.npz``; the other evaluation points' policies (0.7 MB each) go."""
     from benchmarks import time_to_walk as ttw
 
     ckpt = run / "checkpoints"
-    if not ckpt.is_dir() or not (run / "metrics.jsonl").is_file():
+    if not (run / "metrics.jsonl").is_file():
+        return
+    if not ckpt.is_dir():
+        if (run / "params.npz").is_file():
+            keep = {f"params_gen{g}.npz" for g in ttw.candidates(run)}
+            for f in run.glob("params_gen*.npz"):
+                if f.name not in keep:
+                    f.unlink()
         return
     steps = sorted(int(p.name) for p in ckpt.iterdir() if p.name.isdigit())
     wanted = [g for g in ttw.candidates(run) if g in steps]

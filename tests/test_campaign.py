@@ -291,6 +291,17 @@ def test_a_seed_that_is_another_jobs_run_is_copied_in_not_run(tmp_path, monkeypa
     assert campaign.state(s0, root, jobs) == "done"
 
 
+def test_a_ppo_run_comes_back_with_its_candidates_and_latest_policy_only(tmp_path):
+    run = tmp_path / "ppo_hzd" / "seed0"
+    run.mkdir(parents=True)
+    rows = [{"generation": g, "eval/meets_tracking": float(g == 2)} for g in range(4)]
+    (run / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    for name in [f"params_gen{g}.npz" for g in range(4)] + ["params.npz"]:
+        (run / name).write_bytes(b"x")
+    campaign.compact_run(run)
+    assert sorted(p.name for p in run.glob("*.npz")) == ["params.npz", "params_gen2.npz"]
+
+
 def test_blocked_until_its_needs_exist(tmp_path):
     path = tmp_path / "c.toml"
     path.write_text(
