@@ -294,6 +294,8 @@ def status_table(jobs: list[Job], root: Path) -> str:
         note = ""
         if s == "blocked":
             note = "needs " + ", ".join(missing_needs(job))
+        elif "same_run_as" in job.spec:
+            note = f"the run of {job['same_run_as']}"
         elif job.kind == "es_train" and s in ("partial", "trained", "done"):
             calls = _jsonl(job.path(root) / CALLS_FILE)
             note = (

@@ -265,6 +265,9 @@ def test_a_seed_that_is_another_jobs_run_is_copied_in_not_run(tmp_path, monkeypa
     with pytest.raises(campaign.CampaignError, match="needs the campaign's jobs"):
         campaign.state(s0, root)
     assert campaign.state(s0, root, jobs) == "pending"
+    assert "| s0 | time_to_walk | pending | 120 | the run of h2h |" in campaign.status_table(
+        jobs, root
+    )
     # Never run on the GPU, even while pending.
     monkeypatch.setattr(campaign, "_gpu_name", lambda: "NVIDIA H100 80GB HBM3")
     ran = []
