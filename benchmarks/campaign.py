@@ -558,13 +558,20 @@ def is_lever(job: Job) -> bool:
 
 
 def lever_baseline(lever: Job, jobs: list[Job]) -> Job | None:
-    """The recipe's own seed that `lever` changes (same preset and seed, no sets or env)."""
-    for j in jobs:
-        plain = not j["sets"] and not j["env"]
-        if j.kind == "time_to_walk" and not is_lever(j) and plain:
-            if j["preset"] == lever["preset"] and j["seed"] == lever["seed"]:
-                return j
-    return None
+    """The recipe's own seed that `lever` changes (same preset and seed, no sets or env):
+    the one with the lever's cap when there is one, so both had the same time to walk."""
+    plain = [
+        j
+        for j in jobs
+        if j.kind == "time_to_walk"
+        and not is_lever(j)
+        and not j["sets"]
+        and not j["env"]
+        and j["preset"] == lever["preset"]
+        and j["seed"] == lever["seed"]
+    ]
+    same_cap = [j for j in plain if j["cap_s"] == lever["cap_s"]]
+    return (same_cap or plain or [None])[0]
 
 
 def compared_with(job: Job, jobs: list[Job]) -> list[Job]:

@@ -248,6 +248,25 @@ def test_a_lever_waits_for_the_card_its_baseline_ran_on(tmp_path):
     )
 
 
+def test_a_levers_baseline_is_the_seed_with_its_cap(tmp_path):
+    ttw_job = '[[job]]\nname="{}"\nkind="time_to_walk"\ndir="{}"\npreset="fast"\nseed=0\n'
+    path = tmp_path / "c.toml"
+    path.write_text(
+        ttw_job.format("short", "ttw")
+        + "cap_s=330\n"
+        + ttw_job.format("long", "ttw480")
+        + "cap_s=480\n"
+        + ttw_job.format("lever", "levers/x")
+        + 'cap_s=480\nsets=["train.eval_every=5"]\n'
+        + ttw_job.format("odd_cap", "levers/y")
+        + 'cap_s=400\nsets=["train.eval_every=5"]\n'
+    )
+    short, long, lever, odd_cap = jobs = campaign.load(path)
+    assert campaign.lever_baseline(lever, jobs) is long
+    # No seed with its cap: the first plain seed of its preset and seed number.
+    assert campaign.lever_baseline(odd_cap, jobs) is short
+
+
 def test_a_seed_that_is_another_jobs_run_is_copied_in_not_run(tmp_path, monkeypatch):
     from benchmarks import time_to_walk as ttw
 
