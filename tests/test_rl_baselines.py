@@ -6,6 +6,7 @@ import sys
 from types import SimpleNamespace
 
 import pytest
+from fake_runs import write_ttw_run
 
 from benchmarks import rl_baselines as rlb
 from benchmarks import time_to_walk as ttw
@@ -13,32 +14,20 @@ from benchmarks import time_to_walk as ttw
 pytestmark = pytest.mark.timeout(60)
 
 
-def _fake_run(out, method, walls, meets, judged, params=None, evaluation=None):
-    run = rlb.method_dir(out, method)
-    run.mkdir(parents=True)
-    rows = [
-        {
-            "generation": g,
-            "training/env_steps": 1e6 * (g + 1),
-            "eval/tracking_error_max_mps": err,
-            "eval/falls": 0.0,
-            "eval/meets_tracking": float(g in meets),
-        }
-        for g, err in enumerate(walls)
-    ]
-    (run / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
-    timing = {
-        "seed": 0,
-        "preset": "fast",
-        "sets": [],
-        "cap_s": 900.0,
-        "device": "gpu:NVIDIA H100 x1",
-        "versions": {"jax": "0.11.2", "mujoco": "3.17.0", "brax": "0.14.2"},
-        "process_wall_s": 950.0,
-        "generation_wall_s": {str(g): 100.0 + 50 * g for g in range(len(walls))},
-    }
-    (run / ttw.TIMING_FILE).write_text(json.dumps(timing))
-    (run / ttw.CONFIRM_FILE).write_text(json.dumps(judged))
+def _fake_run(out, method, errors, meets, judged, params=None, evaluation=None):
+    """Generations 0.. each evaluated with `errors`, 50 s apart from 100 s."""
+    walls = {g: 100.0 + 50 * g for g in range(len(errors))}
+    run = write_ttw_run(
+        rlb.method_dir(out, method),
+        walls,
+        dict(enumerate(errors)),
+        judged,
+        meets=meets,
+        cap_s=900.0,
+        process_wall_s=950.0,
+        env_steps=lambda g: 1e6 * (g + 1),
+        versions={"jax": "0.11.2", "mujoco": "3.17.0", "brax": "0.14.2"},
+    )
     if params is not None:
         (run / "summary.json").write_text(json.dumps({"policy_parameters": params}))
     if evaluation is not None:

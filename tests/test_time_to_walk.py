@@ -3,6 +3,7 @@
 import json
 
 import pytest
+from fake_runs import write_ttw_run
 
 from benchmarks import time_to_walk as ttw
 
@@ -26,34 +27,20 @@ def test_passes_checks_every_acceptance_item():
     assert not ttw.passes(_engine(back=40.0))
 
 
-def _fake_seed(root, seed, walls, meets, judged):
-    run = root / f"seed{seed}"
-    run.mkdir(parents=True)
-    rows = []
-    for g, err in enumerate(walls, start=1):
-        rows.append(
-            {
-                "generation": g,
-                "training/env_steps": 1000.0 * g,
-                "eval/tracking_error_max_mps": err,
-                "eval/falls": 0.0,
-                "eval/meets_tracking": float(g in meets),
-            }
-        )
-    (run / "metrics.jsonl").write_text("\n".join(json.dumps(r) for r in rows) + "\n{partial")
-    timing = {
-        "seed": seed,
-        "preset": "fast",
-        "sets": [],
-        "cap_s": 300.0,
-        "device": "gpu:NVIDIA H100 x1",
-        "versions": {"jax": "0.11.2", "mujoco": "3.17.0"},
-        "process_wall_s": 100.0 + 10 * len(walls),
-        "generation_wall_s": {str(g): 100.0 + 10 * g for g in range(1, len(walls) + 1)},
-    }
-    (run / ttw.TIMING_FILE).write_text(json.dumps(timing))
-    (run / ttw.CONFIRM_FILE).write_text(json.dumps(judged))
-    return run
+def _fake_seed(root, seed, errors, meets, judged):
+    """Generations 1.. each evaluated with `errors`, 10 s apart from 110 s."""
+    n = len(errors)
+    return write_ttw_run(
+        root / f"seed{seed}",
+        {g: 100.0 + 10 * g for g in range(1, n + 1)},
+        dict(enumerate(errors, start=1)),
+        judged,
+        meets=meets,
+        seed=seed,
+        process_wall_s=100.0 + 10 * n,
+        env_steps=lambda g: 1000.0 * g,
+        partial_tail=True,
+    )
 
 
 def test_report_takes_the_first_candidate_that_passes_in_both(tmp_path, monkeypatch):

@@ -2,12 +2,10 @@
 run's wall time went, the rows of a walked, a capped and a pending lever, and RESULTS.md
 rewritten in place."""
 
-import json
-
 import pytest
+from fake_runs import write_ttw_run
 
 from benchmarks import campaign, ttw_levers
-from benchmarks import time_to_walk as ttw
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -44,33 +42,22 @@ env = { XLA_FLAGS = "--xla_gpu_autotune_level=0" }
 def _run(root, d, first_gen_s, first_eval_extra_s, errors, judged):
     """Generations 1..10, 7 s apart after the first; evaluations at 5 and 10, the first one
     `first_eval_extra_s` longer than a plain generation, the second 5 s longer."""
-    run = root / d / "seed0"
-    run.mkdir(parents=True)
     walls, t = {}, first_gen_s
     for g in range(1, 11):
         if g > 1:
             t += 7.0 + (first_eval_extra_s if g == 5 else 5.0 if g == 10 else 0.0)
-        walls[str(g)] = t
-    rows = [{"generation": g, "training/env_steps": 1e6 * g} for g in range(1, 11)]
-    for g, err in zip((5, 10), errors, strict=True):
-        meets = float(err <= 0.1)
-        rows[g - 1].update(
-            {"eval/tracking_error_max_mps": err, "eval/falls": 0.0, "eval/meets_tracking": meets}
-        )
-    (run / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
-    timing = {
-        "seed": 0,
-        "preset": "fast",
-        "sets": [],
-        "cap_s": 330.0,
-        "device": "gpu:NVIDIA H100 80GB HBM3 x1",
-        "versions": {},
-        "process_wall_s": t + 5.0,
-        "generation_wall_s": walls,
-    }
-    (run / ttw.TIMING_FILE).write_text(json.dumps(timing))
-    (run / ttw.CONFIRM_FILE).write_text(json.dumps(judged))
-    return run
+        walls[g] = t
+    evaluated = dict(zip((5, 10), errors, strict=True))
+    return write_ttw_run(
+        root / d / "seed0",
+        walls,
+        evaluated,
+        judged,
+        cap_s=330.0,
+        process_wall_s=t + 5.0,
+        device="gpu:NVIDIA H100 80GB HBM3 x1",
+        versions={},
+    )
 
 
 @pytest.fixture
