@@ -13,19 +13,8 @@ from hzd_mjx.ppo import compat, methods, wrappers
 from hzd_mjx.ppo import train as ppo_train
 
 
-class _Counter(Env):
-    """A toy env: obs = ticks this episode, ``info['tag']`` drawn at reset; done at 3 ticks."""
-
-    def reset(self, rng):
-        tag = jax.random.uniform(rng)
-        info = {"ticks": jnp.zeros(()), "tag": tag, "rng": rng}
-        return State(None, jnp.zeros(1), jnp.zeros(()), jnp.zeros(()), {"m": jnp.zeros(())}, info)
-
-    def step(self, state, action):
-        ticks = state.info["ticks"] + 1
-        info = {**state.info, "ticks": ticks}
-        done = (ticks >= 3).astype(jnp.float32)
-        return state.replace(obs=ticks[None], done=done, info=info, metrics={"m": ticks})
+class _Toy(Env):
+    """What the toy envs below share: one observation, one action, no physics backend."""
 
     @property
     def observation_size(self):
@@ -38,6 +27,21 @@ class _Counter(Env):
     @property
     def backend(self):
         return "toy"
+
+
+class _Counter(_Toy):
+    """A toy env: obs = ticks this episode, ``info['tag']`` drawn at reset; done at 3 ticks."""
+
+    def reset(self, rng):
+        tag = jax.random.uniform(rng)
+        info = {"ticks": jnp.zeros(()), "tag": tag, "rng": rng}
+        return State(None, jnp.zeros(1), jnp.zeros(()), jnp.zeros(()), {"m": jnp.zeros(())}, info)
+
+    def step(self, state, action):
+        ticks = state.info["ticks"] + 1
+        info = {**state.info, "ticks": ticks}
+        done = (ticks >= 3).astype(jnp.float32)
+        return state.replace(obs=ticks[None], done=done, info=info, metrics={"m": ticks})
 
 
 @pytest.mark.timeout(120)
@@ -61,7 +65,7 @@ def test_fresh_reset_starts_a_new_episode_info_included():
     assert len({float(x[0]) for x in tags}) == 3 and not np.allclose(tags[0], tags[-1])
 
 
-class _Steps(Env):
+class _Steps(_Toy):
     """A toy semi-MDP: step n takes 2 or 3 ticks (``info['ticks']``), reward 1, falls at
     its 4th step when ``info['fall']``; ``info['discount']`` = 0.9^ticks."""
 
@@ -76,18 +80,6 @@ class _Steps(Env):
         info = {**state.info, "n": n, "ticks": ticks, "discount": 0.9 ** ticks.astype(float)}
         done = ((n >= 4) & state.info["fall"]).astype(jnp.float32)
         return state.replace(obs=n[None].astype(float), reward=jnp.ones(()), done=done, info=info)
-
-    @property
-    def observation_size(self):
-        return 1
-
-    @property
-    def action_size(self):
-        return 1
-
-    @property
-    def backend(self):
-        return "toy"
 
 
 @pytest.mark.timeout(120)
@@ -130,7 +122,7 @@ def test_tick_episodes_and_the_semi_mdp_discount_reach_brax_as_done():
     np.testing.assert_allclose(done[fall], 1.0 - 0.9**3, rtol=1e-6)
 
 
-class _Model(Env):
+class _Model(_Toy):
     """A toy env whose reward is its model ``sys`` (a scalar), the domain randomisation's
     per-env draw."""
 
@@ -141,18 +133,6 @@ class _Model(Env):
 
     def step(self, state, action):
         return state.replace(reward=jnp.asarray(self.sys, jnp.float32))
-
-    @property
-    def observation_size(self):
-        return 1
-
-    @property
-    def action_size(self):
-        return 1
-
-    @property
-    def backend(self):
-        return "toy"
 
 
 class _Doubled(Wrapper):
