@@ -50,7 +50,7 @@ def write_ttw_run(
         "sets": [],
         "cap_s": cap_s,
         "device": device,
-        "versions": versions or {"jax": "0.11.2", "mujoco": "3.17.0"},
+        "versions": {"jax": "0.11.2", "mujoco": "3.17.0"} if versions is None else versions,
         "process_wall_s": max(walls.values()) if process_wall_s is None else process_wall_s,
         "generation_wall_s": {str(g): t for g, t in walls.items()},
     }
