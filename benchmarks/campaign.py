@@ -700,9 +700,10 @@ def confirm(jobs: list[Job], root: Path, cpu_jobs: int = 1, quick: bool = False)
         d = str(job.path(root))
         q = ["--quick"] if quick else []
         if job.kind == "time_to_walk":
+            # --fail-fast: the same verdict; a candidate whose tracking fails takes minutes
             cmds = [
                 _py("benchmarks.time_to_walk", "confirm", d, "--seeds", str(job["seed"]))
-                + ["--jobs", str(cpu_jobs), *q]
+                + ["--jobs", str(cpu_jobs), "--fail-fast", *q]
             ]
         elif job.kind == "rl_baseline":
             m = ["--methods", job["method"], "--budget-s", str(job["budget_s"])]

@@ -51,7 +51,10 @@ ACCEPTANCE = {"tracking_mps": 0.1, "push_forward_N": 40.0, "push_backward_N": 45
 
 
 def passes(engine_result: dict) -> bool:
-    """The acceptance of one engine's `evaluation.json` entry."""
+    """The acceptance of one engine's `evaluation.json` entry (one that `--fail-fast`
+    stopped after its tracking test has failed it)."""
+    if "stopped" in engine_result:
+        return False
     return (
         engine_result["falls"] == 0
         and engine_result["tracking_abs_error_max_mps"] <= ACCEPTANCE["tracking_mps"]
@@ -188,10 +191,16 @@ class Confirmer:
     """Judges a run's candidates with `hzd_mjx.evaluate` in background processes (CPU),
     at most `jobs` at a time, oldest candidate first, and stops launching once one passes
     in both simulators. `poll()` never blocks, so it can run beside the training process;
-    `cores` (e.g. "4-15") pins the evaluations away from the trainer's cores."""
+    `cores` (e.g. "4-15") pins the evaluations away from the trainer's cores. `fail_fast`
+    runs `hzd_mjx.evaluate --fail-fast`: the same verdict, but a candidate whose tracking
+    misses the acceptance is judged in minutes, and the simulator not reached is recorded
+    as not judged (None)."""
 
-    def __init__(self, run_dir: Path, jobs: int, quick: bool = False, cores: str = ""):
+    def __init__(
+        self, run_dir: Path, jobs: int, quick: bool = False, cores: str = "", fail_fast=False
+    ):
         self.run_dir, self.jobs, self.quick, self.cores = run_dir, max(jobs, 1), quick, cores
+        self.fail_fast = fail_fast
         self.running: dict[int, subprocess.Popen] = {}
         self.judged: dict[int, dict] = {}
         self.failed: dict[int, str] = {}
@@ -221,6 +230,7 @@ class Confirmer:
             params = self._params_file(generation)
             cmd += ["--params", str(params), "--out-dir", str(self.run_dir / f"gen{generation}")]
         cmd += ["--quick"] if self.quick else []
+        cmd += ["--fail-fast"] if self.fail_fast else []
         if self.cores:
             cmd = ["taskset", "-c", self.cores] + cmd
         log = (self.run_dir / f"evaluate_gen{generation}.log").open("w")
@@ -236,9 +246,10 @@ class Confirmer:
             self.failed[generation] = f"evaluate exited {rc}, see evaluate_gen{generation}.log"
             return
         ev = json.loads(out.read_text())
+        # an engine a --fail-fast evaluation did not reach is not judged: None
         self.judged[generation] = {
-            "passes_mjx": passes(ev["mjx"]),
-            "passes_full": passes(ev["mujoco_full"]),
+            "passes_mjx": passes(ev["mjx"]) if "mjx" in ev else None,
+            "passes_full": passes(ev["mujoco_full"]) if "mujoco_full" in ev else None,
         }
         print(
             f"[confirm] {self.run_dir.name} generation {generation}: {self.judged[generation]}",
@@ -448,6 +459,11 @@ def main(argv=None) -> int:
     c.add_argument("--jobs", type=int, default=1, help="candidates evaluated at once")
     c.add_argument("--seeds", type=int, nargs="*", help="only these seeds")
     c.add_argument("--quick", action="store_true", help="evaluate's short protocol (smoke test)")
+    c.add_argument(
+        "--fail-fast",
+        action="store_true",
+        help="evaluate --fail-fast: a candidate whose tracking fails is judged in minutes",
+    )
     r = sub.add_parser("report", help="JSON, plot and RESULTS.md line")
     r.add_argument("out", type=Path)
     args = p.parse_args(argv)
@@ -463,7 +479,7 @@ def main(argv=None) -> int:
         for run_dir in sorted(args.out.glob("seed*")):
             if args.seeds and int(run_dir.name[4:]) not in args.seeds:
                 continue
-            Confirmer(run_dir, args.jobs, args.quick).wait()
+            Confirmer(run_dir, args.jobs, args.quick, fail_fast=args.fail_fast).wait()
     else:
         report(args.out)
     return 0

@@ -1,7 +1,7 @@
 """Evaluate a trained policy: the paper's three results, in MJX and in C MuJoCo (sim-to-sim).
 
     python -m hzd_mjx.evaluate RUN_DIR [--engines mjx mujoco_full] [--quick] [--video]
-                                       [--robustness]
+                                       [--robustness] [--fail-fast]
     python -m hzd_mjx.evaluate --nominal OUT_DIR      # the untrained nominal gait
 
 RUN_DIR holds `params.npz` and `config.json` (a training run or `experiments/<name>/`).
@@ -12,7 +12,10 @@ The inputs are checked before anything is written. Writes RUN_DIR/evaluation.jso
 plots (and walk.mp4 / walk.gif with --video). `--robustness` adds, per engine, a
 `robustness` object (command steps, observation latency, pushes of every direction and
 duration: `evaluation.robustness`) and robustness_<engine>.png; with --quick it runs the
-tiny `QUICK_ROBUSTNESS`. The library is `hzd_mjx.evaluation`.
+tiny `QUICK_ROBUSTNESS`. `--fail-fast` stops at the first engine whose speed-tracking test
+already misses the acceptance (evaluation.json then says so under ``stopped``): a verdict
+on a candidate that fails in minutes rather than the push sweep's quarter of an hour. The
+library is `hzd_mjx.evaluation`.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from pathlib import Path
 
 from hzd_mjx.evaluation import engines, protocol, robustness
 from hzd_mjx.evaluation.inputs import EvalInputs, EvaluationInputError, load_inputs
-from hzd_mjx.evaluation.metrics import acceptance
+from hzd_mjx.evaluation.metrics import acceptance, tracking_acceptance
 from hzd_mjx.runs.runner import export_generation_params
 
 
@@ -44,6 +47,12 @@ def _parser() -> argparse.ArgumentParser:
         "--robustness",
         action="store_true",
         help="also run the robustness tests (command steps, latency, pushes) per engine",
+    )
+    parser.add_argument(
+        "--fail-fast",
+        action="store_true",
+        help="stop at the first engine whose speed-tracking test misses the acceptance (a "
+        "verdict in minutes: its pushes, robustness and the engines after it are not run)",
     )
     parser.add_argument(
         "--nominal",
@@ -104,6 +113,12 @@ def _training(inputs: EvalInputs, params_arg: Path | None) -> dict:
 def _report(summary: dict, names) -> None:
     for engine in names:
         r = summary[engine]
+        if "stopped" in r:
+            print(
+                f"{engine}: falls {r['falls']}, worst tracking error "
+                f"{r['tracking_abs_error_max_mps']:.3f} m/s; {r['stopped']}"
+            )
+            continue
         print(
             f"{engine}: falls {r['falls']}, "
             f"worst tracking error {r['tracking_abs_error_max_mps']:.3f} m/s, "
@@ -139,8 +154,13 @@ def main(argv=None) -> int:
         summary["robustness_protocol"] = dataclasses.asdict(rproto)
     for engine in args.engines:
         res = protocol.evaluate_engine(
-            engine, inputs.policy, proto, out_dir, lambda m: print(m, flush=True)
+            engine, inputs.policy, proto, out_dir, lambda m: print(m, flush=True), args.fail_fast
         )
+        if "stopped" in res:  # --fail-fast: this policy cannot pass; nothing more is run
+            res["acceptance"] = tracking_acceptance(res)
+            summary[engine] = res
+            summary["stopped"] = f"{engine}: {res['stopped']}"
+            break
         res["acceptance"] = acceptance(res)
         if args.robustness:
             res["robustness"] = robustness.evaluate_engine_robustness(
@@ -153,7 +173,7 @@ def main(argv=None) -> int:
         except Exception as err:  # noqa: BLE001 - rendering needs a GL context
             summary["video"] = f"unavailable: {err}"
     (out_dir / "evaluation.json").write_text(json.dumps(summary, indent=2, default=float))
-    _report(summary, args.engines)
+    _report(summary, [e for e in args.engines if e in summary])
     print(f"wrote {out_dir / 'evaluation.json'}")
     return 0
 

@@ -249,3 +249,52 @@ def test_cli_writes_the_keys_of_a_shipped_evaluation(tmp_path, monkeypatch):
     assert got["protocol"]["tracking_seconds"] == TINY.tracking_seconds
     assert got["train_wall_time_s"] is None and len(got["train_stages"]) == 1
     assert (run / "tracking_mujoco_full.png").is_file()
+
+
+def test_the_tracking_part_of_the_acceptance_keeps_the_key_order():
+    """acceptance() is tracking_acceptance() plus the pushes, its keys in the order every
+    shipped evaluation.json has; tracking_acceptance() needs no push keys."""
+    from hzd_mjx.evaluation.metrics import acceptance, tracking_acceptance
+
+    tracked = {
+        "falls": 0,
+        "tracking_abs_error_max_mps": 0.12,
+        "tracking_yaw_rate_error_max_radps": 0.01,
+    }
+    assert tracking_acceptance(tracked) == {
+        "no_falls": True,
+        "tracking_error_le_0p1_mps": False,
+        "yaw_rate_error_le_0p05_radps": True,
+    }
+    full = acceptance({**tracked, "push_forward_max_N": 40.0, "push_backward_max_N": 40.0})
+    assert list(full) == [
+        "no_falls",
+        "tracking_error_le_0p1_mps",
+        "push_forward_ge_40N",
+        "push_backward_ge_45N",
+        "yaw_rate_error_le_0p05_radps",
+    ]
+    assert [full["push_forward_ge_40N"], full["push_backward_ge_45N"]] == [True, False]
+
+
+def test_fail_fast_stops_at_the_first_engine_whose_tracking_fails(tmp_path, monkeypatch):
+    """With --fail-fast a tracking test that misses the acceptance ends the evaluation:
+    no schedule, limit cycle or pushes for that engine, no engine after it."""
+    from hzd_mjx.evaluation import protocol
+
+    monkeypatch.setattr(protocol, "QUICK", TINY)
+    # the nominal gait on the tiny protocol: judged against a bar it cannot meet
+    monkeypatch.setattr(
+        protocol,
+        "tracking_acceptance",
+        lambda r: {"no_falls": True, "tracking_error_le_0p1_mps": False},
+    )
+    run = _run(tmp_path / "run")
+    argv = [str(run), "--engines", "mujoco_full", "mjx", "--quick", "--fail-fast"]
+    assert ev.main(argv) == 0
+    got = json.loads((run / "evaluation.json").read_text())
+    assert "mjx" not in got and got["stopped"].startswith("mujoco_full: ")
+    full = got["mujoco_full"]
+    assert "stopped" in full and "push_forward_max_N" not in full and "schedule_fell" not in full
+    assert full["acceptance"]["no_falls"] == (full["falls"] == 0)
+    assert sorted(p.name for p in run.glob("*.png")) == []  # no plot of what did not run

@@ -113,6 +113,7 @@ def test_confirmer_uses_a_ppo_runs_candidate_file(tmp_path, monkeypatch):
     assert "--params" in cmd and str(run / "params_gen1.npz") in cmd
     assert cmd[cmd.index("--out-dir") + 1] == str(run / "gen1")
     assert "--generation" not in cmd
+    assert "--fail-fast" not in cmd  # the head-to-head's confirmation runs the whole protocol
 
 
 def test_a_runner_killed_from_outside_keeps_the_timing_of_every_generation(tmp_path):

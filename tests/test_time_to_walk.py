@@ -72,3 +72,36 @@ def test_report_takes_the_first_candidate_that_passes_in_both(tmp_path, monkeypa
     line = (tmp_path / "RESULTS.md").read_text()
     assert "median 130 s" in line and "not reached within the 300 s cap" in line
     assert ", 3 seed(s)" in line and " , " not in line  # no gap when no --set was given
+
+
+def test_a_fail_fast_confirmation_gives_the_same_verdict(tmp_path, monkeypatch):
+    """--fail-fast is passed on; an evaluation stopped after the MJX tracking test fails the
+    candidate there, leaves the full model not judged (None) and the candidate not passed."""
+    run = _fake_seed(tmp_path, 0, [0.09], {1}, {})
+    (run / "checkpoints" / "1").mkdir(parents=True)
+    launched = []
+
+    class _Proc:
+        def __init__(self, cmd, **_):
+            launched.append(cmd)
+
+        def poll(self):
+            return None
+
+    monkeypatch.setattr(ttw.subprocess, "Popen", _Proc)
+    c = ttw.Confirmer(run, jobs=1, fail_fast=True)
+    c.poll()
+    (cmd,) = launched
+    assert "--fail-fast" in cmd and cmd[cmd.index("--generation") + 1] == "1"
+    stopped = {**_engine(err=0.126), "stopped": "the speed-tracking test missed the acceptance"}
+    del stopped["push_forward_max_N"], stopped["push_backward_max_N"]
+    assert not ttw.passes(stopped)
+    (run / "gen1").mkdir()
+    (run / "gen1" / "evaluation.json").write_text(json.dumps({"mjx": stopped}))
+    c._collect(1, 0)
+    assert c.judged[1] == {"passes_mjx": False, "passes_full": None}
+    assert not c.passed()
+    c.running.clear()
+    c.save()
+    assert json.loads((run / ttw.CONFIRM_FILE).read_text())["1"]["passes_full"] is None
+    assert ttw.seed_result(run)["generation"] is None

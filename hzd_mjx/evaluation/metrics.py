@@ -128,16 +128,27 @@ def largest_survived(magnitudes, fell) -> float:
     return best
 
 
-def acceptance(result: dict) -> dict:
-    """The acceptance of one engine's result: no falls, tracking within 0.1 m/s (and the
-    yaw rate within 0.05 rad/s where it was commanded), pushes of 40 N forward and 45 N
-    backward survived."""
+def tracking_acceptance(result: dict) -> dict:
+    """The part of the acceptance the speed-tracking test decides (`result` needs only its
+    keys): no falls, tracking within 0.1 m/s, and the yaw rate within 0.05 rad/s where it
+    was commanded."""
     out = {
         "no_falls": result["falls"] == 0,
         "tracking_error_le_0p1_mps": result["tracking_abs_error_max_mps"] <= 0.1,
-        "push_forward_ge_40N": result["push_forward_max_N"] >= 40,
-        "push_backward_ge_45N": result["push_backward_max_N"] >= 45,
     }
     if "tracking_yaw_rate_error_max_radps" in result:
         out["yaw_rate_error_le_0p05_radps"] = result["tracking_yaw_rate_error_max_radps"] <= 0.05
     return out
+
+
+def acceptance(result: dict) -> dict:
+    """The acceptance of one engine's result: `tracking_acceptance`, and pushes of 40 N
+    forward and 45 N backward survived."""
+    tracking = tracking_acceptance(result)
+    out = {
+        "no_falls": tracking.pop("no_falls"),
+        "tracking_error_le_0p1_mps": tracking.pop("tracking_error_le_0p1_mps"),
+        "push_forward_ge_40N": result["push_forward_max_N"] >= 40,
+        "push_backward_ge_45N": result["push_backward_max_N"] >= 45,
+    }
+    return {**out, **tracking}  # the keys in the order evaluation.json has always had

@@ -39,6 +39,7 @@ from hzd_mjx.evaluation.engines import EvalPolicy, MJXEngine, make_engine
 from hzd_mjx.evaluation.metrics import (
     largest_survived,
     limit_cycle_metrics,
+    tracking_acceptance,
     tracking_errors,
     tracking_summary,
 )
@@ -208,9 +209,16 @@ def run_pushes(engine, proto: Protocol, dt: float) -> tuple[dict, np.ndarray, di
     return pushes, resp_f, {k: v[0] for k, v in rec.items()}
 
 
-def evaluate_engine(engine: str, policy: EvalPolicy, proto: Protocol, out_dir: Path, log) -> dict:
+def evaluate_engine(
+    engine: str, policy: EvalPolicy, proto: Protocol, out_dir: Path, log, fail_fast: bool = False
+) -> dict:
     """Run the three protocols on `engine` (a name of `engines.ENGINES`); write its plots
-    into `out_dir`; return the result (the keys of one engine in evaluation.json)."""
+    into `out_dir`; return the result (the keys of one engine in evaluation.json).
+
+    `fail_fast`: stop after the speed-tracking test when it already misses the acceptance
+    (`tracking_acceptance`): the result then has the tracking keys, ``stopped`` (why) and
+    ``eval_wall_time_s`` only. The rest costs most of the time (the pushes), and a policy
+    that misses the acceptance there cannot pass whatever the rest finds."""
     dt = policy.env.dt
     eng = make_engine(engine, policy)
     t0 = time.perf_counter()
@@ -230,6 +238,11 @@ def evaluate_engine(engine: str, policy: EvalPolicy, proto: Protocol, out_dir: P
         )
         + f"({time.perf_counter() - t0:.0f} s)"
     )
+    if fail_fast and not all(tracking_acceptance(result).values()):
+        result["stopped"] = "the speed-tracking test missed the acceptance; the rest not run"
+        result["eval_wall_time_s"] = time.perf_counter() - t0
+        log(f"[{engine}] {result['stopped']} (fail fast)")
+        return result
     sched, rec_s = run_schedule(eng.batch, proto, dt, turning)
     result["schedule_fell"] = bool(rec_s["fallen"][-1])
     t = np.arange(sched.shape[0]) * dt
