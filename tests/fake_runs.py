@@ -57,3 +57,19 @@ def write_ttw_run(
     (run / ttw.TIMING_FILE).write_text(json.dumps(timing))
     (run / ttw.CONFIRM_FILE).write_text(json.dumps(judged))
     return run
+
+
+def record_launches(monkeypatch, module):
+    """Replace `module.subprocess.Popen` by a process that never ends; returns the list
+    each launched command is appended to (a Confirmer's evaluations, without running them)."""
+    launched = []
+
+    class _Proc:
+        def __init__(self, cmd, **_):
+            launched.append(cmd)
+
+        def poll(self):
+            return None
+
+    monkeypatch.setattr(module.subprocess, "Popen", _Proc)
+    return launched

@@ -6,7 +6,7 @@ import sys
 from types import SimpleNamespace
 
 import pytest
-from fake_runs import write_ttw_run
+from fake_runs import record_launches, write_ttw_run
 
 from benchmarks import rl_baselines as rlb
 from benchmarks import time_to_walk as ttw
@@ -96,16 +96,7 @@ def test_report_over_methods_run_on_different_cards_says_so(tmp_path, monkeypatc
 def test_confirmer_uses_a_ppo_runs_candidate_file(tmp_path, monkeypatch):
     run = _fake_run(tmp_path, "ppo_mlp", [0.3, 0.08], {0, 1}, {})
     (run / "params_gen1.npz").write_bytes(b"")  # written by the PPO trainer
-    launched = []
-
-    class _Proc:
-        def __init__(self, cmd, **_):
-            launched.append(cmd)
-
-        def poll(self):
-            return None
-
-    monkeypatch.setattr(ttw.subprocess, "Popen", _Proc)
+    launched = record_launches(monkeypatch, ttw)
     c = ttw.Confirmer(run, jobs=2)
     assert c._ready() == [1]  # generation 0 has neither a checkpoint nor a file
     c.poll()

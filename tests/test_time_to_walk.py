@@ -3,7 +3,7 @@
 import json
 
 import pytest
-from fake_runs import write_ttw_run
+from fake_runs import record_launches, write_ttw_run
 
 from benchmarks import time_to_walk as ttw
 
@@ -79,16 +79,7 @@ def test_a_fail_fast_confirmation_gives_the_same_verdict(tmp_path, monkeypatch):
     candidate there, leaves the full model not judged (None) and the candidate not passed."""
     run = _fake_seed(tmp_path, 0, [0.09], {1}, {})
     (run / "checkpoints" / "1").mkdir(parents=True)
-    launched = []
-
-    class _Proc:
-        def __init__(self, cmd, **_):
-            launched.append(cmd)
-
-        def poll(self):
-            return None
-
-    monkeypatch.setattr(ttw.subprocess, "Popen", _Proc)
+    launched = record_launches(monkeypatch, ttw)
     c = ttw.Confirmer(run, jobs=1, fail_fast=True)
     c.poll()
     (cmd,) = launched
