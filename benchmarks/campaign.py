@@ -287,6 +287,19 @@ def state(job: Job, root: Path, jobs: list[Job] | None = None) -> str:
     return "blocked" if missing_needs(job) else "pending"
 
 
+def carry_line(repo: Path = ROOT) -> str:
+    """How much of what a GPU call may carry the checkout already takes: each run the
+    campaign ships makes it larger, and a call over the limit does not run."""
+    from benchmarks.gpu_wheels import CARRY_LIMIT, carried_bytes
+
+    used = carried_bytes(repo)
+    mib = used / 2**20, CARRY_LIMIT / 2**20
+    line = f"a GPU call carries {mib[0]:.1f} of {mib[1]:.0f} MiB (the tree and .whl/)"
+    if used > 0.9 * CARRY_LIMIT:
+        line += ": near the limit, and a call over it does not run"
+    return line
+
+
 def status_table(jobs: list[Job], root: Path) -> str:
     rows = ["| job | kind | state | estimate (s) | note |", "|---|---|---|---:|---|"]
     for job in jobs:
@@ -933,6 +946,7 @@ def main(argv=None) -> int:
         jobs = load(args.campaign)
         if args.cmd == "status":
             print(status_table(jobs, args.root))
+            print(carry_line())
         elif args.cmd == "gpu":
             for field in ("confirm_wait_s", "cap_s", "min_call_s"):
                 if getattr(args, field) is not None:

@@ -69,6 +69,19 @@ PLATFORMS = (
 CARRY_LIMIT = 64 * 2**20
 
 
+def carried_bytes(repo: Path = ROOT, carry: tuple[str, ...] = (".whl",)) -> int:
+    """Bytes a GPU call carries from `repo`: every file git tracks or would track (the
+    working tree less what it ignores) and the ignored paths in `carry`."""
+    out = subprocess.run(
+        ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
+        cwd=repo, capture_output=True, check=True,
+    ).stdout  # fmt: skip
+    files = [repo / name for name in out.decode().split("\0") if name]
+    for path in carry:
+        files += [f for f in (repo / path).rglob("*") if f.is_file()]
+    return sum(f.stat().st_size for f in files if f.is_file() and not f.is_symlink())
+
+
 def strip_wheel(src: Path, dest: Path, drop: tuple[str, ...] = MUJOCO_DROP) -> int:
     """Copies wheel `src` to `dest` without the members under `drop` and without their
     RECORD rows (pip installs what RECORD lists); returns how many members went."""

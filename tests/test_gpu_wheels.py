@@ -40,3 +40,26 @@ def test_the_carried_pins_are_the_projects():
     # every requirement is carried (wheel names: lower case, "_" for "-")
     for r in gpu_wheels.REQUIREMENTS:
         assert r.split("==")[0].lower().replace("-", "_") + "-" in gpu_wheels.KEEP
+
+
+def test_the_carried_size_counts_what_git_would_carry_and_the_wheels(tmp_path):
+    """Tracked and untracked-but-not-ignored files count, ignored ones do not, except the
+    carried .whl/; the campaign's status line names the total against the limit."""
+    import subprocess
+
+    from benchmarks import campaign
+
+    repo = tmp_path / "repo"
+    repo.mkdir()
+    subprocess.run(["git", "init", "-q"], cwd=repo, check=True)
+    (repo / ".gitignore").write_text(".whl/\nbuild/\n")  # 13 bytes
+    (repo / "tracked.txt").write_bytes(b"x" * 100)
+    subprocess.run(["git", "add", "."], cwd=repo, check=True)
+    (repo / "new.txt").write_bytes(b"y" * 20)
+    (repo / "build").mkdir()
+    (repo / "build" / "big.bin").write_bytes(b"z" * 5000)
+    (repo / ".whl").mkdir()
+    (repo / ".whl" / "a.whl").write_bytes(b"w" * 300)
+    assert gpu_wheels.carried_bytes(repo) == 13 + 100 + 20 + 300
+    assert gpu_wheels.carried_bytes(repo, carry=()) == 133
+    assert campaign.carry_line(repo).startswith("a GPU call carries 0.0 of 64 MiB")
