@@ -28,6 +28,7 @@ from hzd_mjx.evaluation.metrics import (
     largest_survived,
     limit_cycle_metrics,
     step_averages,
+    tracking_acceptance,
     tracking_errors,
     tracking_summary,
 )
@@ -59,6 +60,7 @@ __all__ = [
     "render_video",
     "run_tracking",
     "step_averages",
+    "tracking_acceptance",
     "tracking_errors",
     "tracking_summary",
 ]
