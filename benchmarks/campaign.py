@@ -332,7 +332,7 @@ def train_argv(job: Job, root: Path, budget_s: float) -> list[str]:
         argv += ["--seeds", str(job["seed"]), "--cap-s", str(job["cap_s"])]
         argv += ["--grace-s", str(job["grace_s"]), "--confirm-jobs", "3"]
         argv += ["--confirm-cores", _spare_cores(), "--stop-when-confirmed"]
-        argv += ["--confirm-wait-s", str(job["confirm_wait_s"])]
+        argv += ["--confirm-wait-s", str(job["confirm_wait_s"]), "--confirm-fail-fast"]
         return argv + [a for kv in job["sets"] for a in ("--set", kv)]
     if job.kind == "rl_baseline":
         argv = _py("benchmarks.rl_baselines", "train", d, "--methods", job["method"])
@@ -698,6 +698,26 @@ def _place(job: Job, root: Path, tmp: Path) -> None:
 
 
 # --------------------------------------------------------------------------- confirm
+def confirm_argv(job: Job, root: Path, cpu_jobs: int = 1, quick: bool = False) -> list[list[str]]:
+    """The CPU commands that confirm a trained job in both simulators (none for a kind
+    without a confirmation)."""
+    d = str(job.path(root))
+    q = ["--quick"] if quick else []
+    if job.kind == "time_to_walk":
+        # --fail-fast: the same verdict; a candidate whose tracking fails takes minutes
+        seed = ["--seeds", str(job["seed"]), "--jobs", str(cpu_jobs), "--fail-fast", *q]
+        return [_py("benchmarks.time_to_walk", "confirm", d, *seed)]
+    if job.kind == "rl_baseline":
+        m = ["--methods", job["method"], "--budget-s", str(job["budget_s"])]
+        return [
+            _py("benchmarks.rl_baselines", "confirm", d, *m, "--jobs", str(cpu_jobs), *q),
+            _py("benchmarks.rl_baselines", "final", d, *m, *q),
+        ]
+    if job.kind == "es_train":
+        return [_py("hzd_mjx.evaluate", str(run_dir(job, root)), *job["evaluate"], *q)]
+    return []
+
+
 def confirm(jobs: list[Job], root: Path, cpu_jobs: int = 1, quick: bool = False) -> None:
     """CPU confirmation in both simulators of every trained job, then the reports of the
     groups that are complete, then shipping under experiments/."""
@@ -710,24 +730,7 @@ def confirm(jobs: list[Job], root: Path, cpu_jobs: int = 1, quick: bool = False)
             shutil.copytree(run_dir(source, root), run_dir(job, root))
             if state(job, root, jobs) == "done":
                 continue
-        d = str(job.path(root))
-        q = ["--quick"] if quick else []
-        if job.kind == "time_to_walk":
-            # --fail-fast: the same verdict; a candidate whose tracking fails takes minutes
-            cmds = [
-                _py("benchmarks.time_to_walk", "confirm", d, "--seeds", str(job["seed"]))
-                + ["--jobs", str(cpu_jobs), "--fail-fast", *q]
-            ]
-        elif job.kind == "rl_baseline":
-            m = ["--methods", job["method"], "--budget-s", str(job["budget_s"])]
-            cmds = [
-                _py("benchmarks.rl_baselines", "confirm", d, *m, "--jobs", str(cpu_jobs), *q),
-                _py("benchmarks.rl_baselines", "final", d, *m, *q),
-            ]
-        elif job.kind == "es_train":
-            cmds = [_py("hzd_mjx.evaluate", str(run_dir(job, root)), *job["evaluate"], *q)]
-        else:
-            continue
+        cmds = confirm_argv(job, root, cpu_jobs, quick)
         for cmd in cmds:
             print("$", " ".join(cmd), flush=True)
             subprocess.run(cmd, cwd=ROOT, check=True)

@@ -106,7 +106,8 @@ def train_seed(out: Path, seed: int, args, confirmers: list, train_command=None)
     meets_seen, stopping, device = 0, False, "unknown"
     mine = None
     if args.confirm_jobs:
-        mine = Confirmer(run_dir, args.confirm_jobs, cores=args.confirm_cores)
+        fail_fast = getattr(args, "confirm_fail_fast", False)
+        mine = Confirmer(run_dir, args.confirm_jobs, cores=args.confirm_cores, fail_fast=fail_fast)
         confirmers.append(mine)
     versions = _versions()
 
@@ -426,7 +427,7 @@ def report(out: Path) -> Path:
     return path
 
 
-def main(argv=None) -> int:
+def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="cmd", required=True)
     t = sub.add_parser("train", help="train each seed in a fresh process (GPU)")
@@ -454,6 +455,9 @@ def main(argv=None) -> int:
     t.add_argument("--confirm-cores", default="", help="taskset cores for those, e.g. 4-15")
     t.add_argument("--confirm-wait-s", type=float, default=0.0, help="wait for them at the end")
     t.add_argument("--stop-when-confirmed", action="store_true")
+    t.add_argument(
+        "--confirm-fail-fast", action="store_true", help="judge them with evaluate --fail-fast"
+    )
     c = sub.add_parser("confirm", help="judge candidates with hzd_mjx.evaluate (CPU)")
     c.add_argument("out", type=Path)
     c.add_argument("--jobs", type=int, default=1, help="candidates evaluated at once")
@@ -466,7 +470,11 @@ def main(argv=None) -> int:
     )
     r = sub.add_parser("report", help="JSON, plot and RESULTS.md line")
     r.add_argument("out", type=Path)
-    args = p.parse_args(argv)
+    return p
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
     if args.cmd == "train":
         args.out.mkdir(parents=True, exist_ok=True)
         confirmers: list[Confirmer] = []

@@ -351,6 +351,19 @@ def test_a_call_can_leave_the_confirmations_to_the_cpu_here():
     assert "no_such_field" not in quick.spec and job["confirm_wait_s"] > 0
 
 
+def test_a_time_to_walk_seed_is_judged_fail_fast_on_the_gpu_machine_and_here(tmp_path):
+    """The same verdict either way; a candidate whose tracking fails costs a minute."""
+    from benchmarks import time_to_walk as ttw
+
+    (job,) = [j for j in campaign.load() if j.name == "lever_pop1024"]
+    argv = campaign.train_argv(job, tmp_path, 530.0)
+    assert argv[1:3] == ["-m", "benchmarks.time_to_walk"]
+    args = ttw.parser().parse_args(argv[3:])  # the command the GPU machine runs parses
+    assert args.confirm_fail_fast and args.stop_when_confirmed and args.confirm_jobs == 3
+    (cmd,) = campaign.confirm_argv(job, tmp_path, 1)
+    assert ttw.parser().parse_args(cmd[3:]).fail_fast
+
+
 @pytest.mark.parametrize("seconds", ["1180", "596", "ten"])
 def test_gpu_session_refuses_seconds_past_the_call_limit(seconds):
     # Passing SECONDS over the lent call's 600 s once cost a job's whole run: the call was
