@@ -8,12 +8,12 @@ second half of an episode), but on episodes of different lengths: the in-trainin
 `train.eval_episode_length_ticks` (the `fast` preset: 500 ticks, 10 s), the acceptance on
 20 s (`hzd_mjx.evaluation.protocol`). A gait whose lateral velocity drifts slowly can meet
 the first and miss the second. This runs the run's own in-training evaluation
-(`hzd_mjx.cassie.tracking.make_tracking_eval_fn`, its commands, tolerance and evaluation
-key) on this machine at each length in `--ticks` and prints, per length, the worst
-steady-state error (m/s, and per axis), the commands within tolerance and the falls. The
-acceptance's worst tracking error of the same policy is printed beside it when an
-``evaluation.json`` sits next to the parameters. ``--write`` keeps the JSON under
-benchmarks/results/ with a line in RESULTS.md.
+(`hzd_mjx.cassie.tracking.make_tracking_eval_fn`, its commands and tolerance, and the key
+training evaluated that generation with) on this machine at each length in `--ticks`, and
+prints, per length, the worst steady-state error (m/s, and per axis), the commands within
+tolerance and the falls. The acceptance's worst tracking error of the same policy is
+printed beside it when an ``evaluation.json`` sits next to the parameters. ``--write``
+keeps the JSON under benchmarks/results/ with a line in RESULTS.md.
 """
 
 from __future__ import annotations
@@ -42,6 +42,14 @@ KEYS = (
 )
 #: the acceptance's tracking figure in evaluation.json (m/s; `hzd_mjx.evaluation.protocol`)
 ACCEPTANCE_KEY = "tracking_abs_error_max_mps"
+
+
+def eval_key(seed: int, generation: int | None) -> jax.Array:
+    """The key training evaluated `generation` with (`es.train.make_trainer`:
+    ``fold_in(k_eval, generation)``, ``k_eval = split(PRNGKey(seed), 3)[2]``); `k_eval`
+    itself for a parameter file that names no generation."""
+    k_eval = jax.random.split(jax.random.PRNGKey(seed), 3)[2]
+    return k_eval if generation is None else jax.random.fold_in(k_eval, generation)
 
 
 def horizon_row(env, spec, train_cfg, params, key, ticks: int) -> dict:
@@ -99,13 +107,11 @@ def main(argv=None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     policy = inputs.policy
-    # the run's own evaluation key (`es.train.make_trainer`: split(PRNGKey(seed), 3)[2])
-    key = jax.random.split(jax.random.PRNGKey(int(train_cfg.seed)), 3)[2]
+    key = eval_key(int(train_cfg.seed), inputs.params_meta.get("generation"))
     rows = []
     for ticks in args.ticks:
-        row = horizon_row(policy.env, policy.spec, train_cfg, policy.params, key, ticks)
-        rows.append(row)
-        r = row
+        r = horizon_row(policy.env, policy.spec, train_cfg, policy.params, key, ticks)
+        rows.append(r)
         print(
             f"{ticks} ticks ({r['seconds']:g} s): worst {r['tracking_error_max_mps']:.3f} m/s "
             f"(vx {r['tracking_error_max_vx_mps']:.3f}, vy {r['tracking_error_max_vy_mps']:.3f}) "

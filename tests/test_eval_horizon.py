@@ -15,12 +15,12 @@ from benchmarks import eval_horizon as eh
 NUM_PARAMS = 5069
 
 
-def _run(path, config=None):
+def _run(path, config=None, meta=None):
     from hzd_mjx.runs.checkpoint import save_params_portable
 
     path.mkdir(parents=True, exist_ok=True)
     (path / "config.json").write_text(json.dumps(config or {"train": {"seed": 3}}))
-    save_params_portable(path / "params.npz", np.zeros(NUM_PARAMS, np.float32), {})
+    save_params_portable(path / "params.npz", np.zeros(NUM_PARAMS, np.float32), meta or {})
     return path
 
 
@@ -59,7 +59,7 @@ def test_each_length_is_the_runs_own_evaluation_at_that_length(tmp_path, fake_ev
     (t1, cfg1), k1, (t2, cfg2), k2 = fake_eval
     assert (t1, t2) == (400, 1000)
     assert cfg1 is not cfg2  # each length on a copy of the run's train config
-    # the run's evaluation key: split(PRNGKey(train.seed), 3)[2]
+    # a file that names no generation: the run's k_eval, split(PRNGKey(train.seed), 3)[2]
     want = np.asarray(jax.random.split(jax.random.PRNGKey(3), 3)[2])
     np.testing.assert_array_equal(k1[1], want)
     np.testing.assert_array_equal(k2[1], want)
@@ -70,7 +70,7 @@ def test_each_length_is_the_runs_own_evaluation_at_that_length(tmp_path, fake_ev
 def test_write_keeps_rows_and_the_acceptance_beside_them(tmp_path, fake_eval, monkeypatch):
     monkeypatch.setattr(common, "RESULTS_DIR", tmp_path / "results")
     monkeypatch.setattr(common, "RESULTS_MD", tmp_path / "RESULTS.md")
-    run = _run(tmp_path / "run")
+    run = _run(tmp_path / "run", meta={"generation": 51})
     (run / "gen51").mkdir()
     (run / "gen51" / "evaluation.json").write_text(
         json.dumps({"mjx": {eh.ACCEPTANCE_KEY: 0.126}, "mujoco_full": {eh.ACCEPTANCE_KEY: 0.131}})
@@ -78,6 +78,9 @@ def test_write_keeps_rows_and_the_acceptance_beside_them(tmp_path, fake_eval, mo
     (run / "params.npz").rename(run / "params_gen51.npz")
     argv = [str(run), "--params", str(run / "params_gen51.npz"), "--ticks", "500", "--write"]
     assert eh.main(argv) == 0
+    # the key training evaluated generation 51 with: fold_in(split(PRNGKey(3), 3)[2], 51)
+    want = jax.random.fold_in(jax.random.split(jax.random.PRNGKey(3), 3)[2], 51)
+    np.testing.assert_array_equal(fake_eval[1][1], np.asarray(want))
     (path,) = (tmp_path / "results").glob("eval_horizon-*.json")
     data = json.loads(path.read_text())
     (row,) = data["rows"]

@@ -92,7 +92,6 @@ def test_a_fail_fast_confirmation_gives_the_same_verdict(tmp_path, monkeypatch):
     c._collect(1, 0)
     assert c.judged[1] == {"passes_mjx": False, "passes_full": None}
     assert not c.passed()
-    c.running.clear()
     c.save()
     assert json.loads((run / ttw.CONFIRM_FILE).read_text())["1"]["passes_full"] is None
     assert ttw.seed_result(run)["generation"] is None
