@@ -37,6 +37,10 @@ Kinds (fields of a ``[[job]]`` table; ``name``, ``kind`` and ``dir`` always):
 * ``command``: ``command`` (a list, ``{dir}`` replaced) with ``budget_s``; done when every
   path of ``produces`` (relative to the job's directory) exists.
 
+Any job may name a ``card`` (a part of the GPU's name, e.g. ``"H200"``): it runs only on
+such a card. A lever's baseline seed on a second kind of card lets the levers run on that
+card too, each compared with the baseline that ran on its own card kind.
+
 On the GPU machine each finished job is packed at once into ``OUT/<name>.tgz`` (with its log)
 so a call killed at its limit still returns the jobs it finished; an ES run directory is
 packed with the portable parameters of its candidate generations and its latest checkpoint
@@ -122,6 +126,14 @@ class Job:
         return list(self.spec.get("needs", []))
 
     @property
+    def card(self) -> str:
+        """The part of a GPU's name this job needs (``""``: any card)."""
+        return str(self.spec.get("card", ""))
+
+    def fits_card(self, device: str) -> bool:
+        return not self.card or self.card in device
+
+    @property
     def estimate_s(self) -> float:
         """The wall time a call must have left to start this job."""
         if self.kind == "time_to_walk":
@@ -166,6 +178,9 @@ def load(path: Path = TOML) -> list[Job]:
             isinstance(k, str) and isinstance(v, str) for k, v in env.items()
         ):
             raise CampaignError(f"{where}: env must be a table of strings, got {env!r}")
+        card = table.get("card")
+        if card is not None and (not isinstance(card, str) or not card.strip()):
+            raise CampaignError(f"{where}: card must be a non-empty string, got {card!r}")
         same = table.get("same_run_as")
         if same is not None and (kind != "time_to_walk" or same not in seen):
             raise CampaignError(
@@ -309,6 +324,8 @@ def status_table(jobs: list[Job], root: Path) -> str:
             note = "needs " + ", ".join(missing_needs(job))
         elif "same_run_as" in job.spec:
             note = f"the run of {job['same_run_as']}"
+        elif job.card and s in ("pending", "partial"):
+            note = f"on an {job.card} only"
         elif job.kind == "es_train" and s in ("partial", "trained", "done"):
             calls = _jsonl(job.path(root) / CALLS_FILE)
             note = (
@@ -508,6 +525,9 @@ def gpu(jobs: list[Job], root: Path, seconds: float, out: Path, t0: float | None
         if job.estimate_s > left():
             print(f"campaign: {job.name} needs {job.estimate_s:.0f} s, {left():.0f} s left")
             continue
+        if not job.fits_card(record["device"]):
+            print(f"campaign: {job.name} runs on an {job.card} only; this is a {record['device']}")
+            continue
         other = other_card(job, jobs, root, record["device"])
         if other:
             print(
@@ -573,6 +593,12 @@ def is_lever(job: Job) -> bool:
 def lever_baseline(lever: Job, jobs: list[Job]) -> Job | None:
     """The recipe's own seed that `lever` changes (same preset and seed, no sets or env):
     the one with the lever's cap when there is one, so both had the same time to walk."""
+    return (lever_baselines(lever, jobs) or [None])[0]
+
+
+def lever_baselines(lever: Job, jobs: list[Job]) -> list[Job]:
+    """Every seed `lever_baseline` could be, in campaign order: the same program on other
+    kinds of card (a ``card`` job) beside the first."""
     plain = [
         j
         for j in jobs
@@ -584,16 +610,15 @@ def lever_baseline(lever: Job, jobs: list[Job]) -> Job | None:
         and j["seed"] == lever["seed"]
     ]
     same_cap = [j for j in plain if j["cap_s"] == lever["cap_s"]]
-    return (same_cap or plain or [None])[0]
+    return same_cap or plain[:1]
 
 
 def compared_with(job: Job, jobs: list[Job]) -> list[Job]:
     """The jobs whose numbers `job`'s are set beside, so all must run on one kind of card:
     the other seeds of a time-to-walk group or methods of a head-to-head, or a lever's
-    baseline seed (a ``same_run_as`` job stands for its source)."""
+    baseline seeds (a ``same_run_as`` job stands for its source)."""
     if is_lever(job):
-        base = lever_baseline(job, jobs)
-        peers = [base] if base is not None else []
+        peers = lever_baselines(job, jobs)
     else:
         peers = [j for j in jobs if j is not job and j.kind == job.kind and j.dir == job.dir]
     return [source_job(j, jobs) or j for j in peers]
@@ -601,14 +626,21 @@ def compared_with(job: Job, jobs: list[Job]) -> list[Job]:
 
 def other_card(job: Job, jobs: list[Job], root: Path, device: str) -> str | None:
     """The card the jobs `job` is compared with ran on, when it is not `device` (timings
-    compare on one kind of card, so the job waits for that one); else None."""
+    compare on one kind of card, so the job waits for that one); else None.
+
+    A lever is compared with one baseline, the one on its own card kind: it runs where any
+    of its baselines ran, and waits on a card where none did (for a baseline of that card
+    to run first, when the campaign has one)."""
     from benchmarks import time_to_walk as ttw
 
+    ran = []
     for j in compared_with(job, jobs):
         timing = _json(run_dir(j, root) / ttw.TIMING_FILE)
-        if timing and device not in timing["device"]:
-            return timing["device"]
-    return None
+        if timing:
+            ran.append(timing["device"])
+    if is_lever(job):
+        return None if not ran or any(device in d for d in ran) else ran[0]
+    return next((d for d in ran if device not in d), None)
 
 
 def _gpu_name() -> str:

@@ -5,8 +5,10 @@ measured by what counts, time-to-walk, and by where its wall time went: the firs
 generation (imports, model, compilation), the steady seconds a generation, what the first
 in-training evaluation added (its compilation), and the worst in-training tracking error at
 the cap when it did not walk. The baseline row is the fast recipe's own seed of the same
-number. Rows come from each run's `time_to_walk_timing.json`, metrics and CPU confirmation
-(`benchmarks.time_to_walk.seed_result`); a job not yet run is listed as pending.
+number, one row for each kind of card it runs on (a lever is compared with the baseline of
+its own card kind: the card column). Rows come from each run's `time_to_walk_timing.json`,
+metrics and CPU confirmation (`benchmarks.time_to_walk.seed_result`); a job not yet run is
+listed as pending.
 
     python -m benchmarks.ttw_levers            # print the table
     python -m benchmarks.ttw_levers --write    # and put it in benchmarks/RESULTS.md
@@ -41,9 +43,10 @@ def lever_jobs(jobs: list[campaign.Job]) -> list[campaign.Job]:
     return [j for j in jobs if campaign.is_lever(j)]
 
 
-def baseline_job(jobs: list[campaign.Job], levers: list[campaign.Job]) -> campaign.Job | None:
-    """The fast recipe's own seed that the levers change (same preset and seed, no sets)."""
-    return campaign.lever_baseline(levers[0], jobs) if levers else None
+def baseline_jobs(jobs: list[campaign.Job], levers: list[campaign.Job]) -> list[campaign.Job]:
+    """The fast recipe's own seed that the levers change (same preset and seed, no sets),
+    one job for each kind of card the campaign runs it on."""
+    return campaign.lever_baselines(levers[0], jobs) if levers else []
 
 
 def breakdown(run: Path) -> dict:
@@ -109,11 +112,9 @@ def table(jobs: list[campaign.Job], root: Path) -> str:
     if not levers:
         raise campaign.CampaignError("the campaign has no time-to-walk job under levers/")
     rows = []
-    base = baseline_job(jobs, levers)
-    if base is not None:
-        rows.append(
-            row(base.name, [], campaign.run_dir(base, root), campaign.state(base, root, jobs))
-        )
+    for base in baseline_jobs(jobs, levers):
+        run, state = campaign.run_dir(base, root), campaign.state(base, root, jobs)
+        rows.append(row(base.name, [], run, state))
     for j in levers:
         run, state = campaign.run_dir(j, root), campaign.state(j, root, jobs)
         rows.append(row(j.name, j["sets"], run, state, j["env"]))

@@ -116,6 +116,10 @@ def test_load_names_the_bad_job_and_field(tmp_path):
             'same_run_as="later"\n',
             "same_run_as must name an earlier job",
         ),
+        (
+            '[[job]]\nname="a"\nkind="command"\ndir="a"\ncommand=[]\nbudget_s=1\ncard=""\n',
+            "card must be a non-empty string",
+        ),
     ]:
         bad.write_text(text)
         with pytest.raises(campaign.CampaignError, match="job 1|job 2") as err:
@@ -246,6 +250,60 @@ def test_a_lever_waits_for_the_card_its_baseline_ran_on(tmp_path):
     assert campaign.other_card(other_seed, jobs, root, "NVIDIA H200") == (
         "gpu:NVIDIA H100 80GB HBM3 x1"
     )
+
+
+def test_a_lever_runs_on_either_card_beside_the_baseline_of_that_card(tmp_path, monkeypatch):
+    from benchmarks import time_to_walk as ttw
+
+    seed0 = '[[job]]\nname="{}"\nkind="time_to_walk"\ndir="{}"\npreset="fast"\nseed=0\n'
+    path = tmp_path / "c.toml"
+    path.write_text(
+        seed0.format("base", "ttw")
+        + "cap_s=10\n"
+        + seed0.format("base_h200", "ttw_h200")
+        + 'cap_s=10\ncard="H200"\n'
+        + seed0.format("lever", "levers/x")
+        + 'cap_s=10\nsets=["train.eval_every=5"]\n'
+    )
+    jobs = campaign.load(path)
+    base, base_h200, lever = jobs
+    h100, h200 = "NVIDIA H100 80GB HBM3", "NVIDIA H200"
+    assert campaign.lever_baselines(lever, jobs) == [base, base_h200]
+    assert campaign.lever_baseline(lever, jobs) is base
+    assert base_h200.fits_card(h200) and not base_h200.fits_card(h100) and base.fits_card(h100)
+    root = tmp_path / "root"
+    assert "| base_h200 | time_to_walk | pending | 120 | on an H200 only |" in (
+        campaign.status_table(jobs, root)
+    )
+
+    def ran_on(device, name):
+        (run := campaign.run_dir(_by(jobs, name), root)).mkdir(parents=True)
+        (run / ttw.TIMING_FILE).write_text(json.dumps({"device": f"gpu:{device} x1"}))
+
+    ran_on(h100, "base")
+    # An H200 before its baseline ran there: the lever waits, the H200 baseline runs.
+    assert campaign.other_card(lever, jobs, root, h200) == f"gpu:{h100} x1"
+    monkeypatch.setattr(campaign, "_gpu_name", lambda: h200)
+    launched = []
+    monkeypatch.setattr(
+        campaign, "run_timed", lambda argv, *a, **k: launched.append(argv) or {"returncode": 1}
+    )
+    monkeypatch.setattr(campaign, "pack", lambda *a: None)
+    record = campaign.gpu(jobs, root, 1000.0, tmp_path / "out")
+    assert [e["job"] for e in record["jobs"]] == ["base_h200"]
+    # On an H100 the H200 baseline never runs, the lever does.
+    monkeypatch.setattr(campaign, "_gpu_name", lambda: h100)
+    record = campaign.gpu(jobs, root, 1000.0, tmp_path / "out2")
+    assert [e["job"] for e in record["jobs"]] == ["lever"]
+    # Once the H200 baseline has run, the lever may run on either card.
+    ran_on(h200, "base_h200")
+    assert campaign.other_card(lever, jobs, root, h200) is None
+    assert campaign.other_card(lever, jobs, root, h100) is None
+    assert campaign.other_card(lever, jobs, root, "NVIDIA B200") == f"gpu:{h100} x1"
+
+
+def _by(jobs, name):
+    return campaign._by_name(jobs)[name]
 
 
 def test_a_levers_baseline_is_the_seed_with_its_cap(tmp_path):

@@ -94,6 +94,25 @@ def test_table_has_the_baseline_first_then_each_lever(jobs_root):
     assert b.startswith(f"| lever_b | {change} | — | pending |")
 
 
+def test_a_baseline_on_a_second_card_kind_gets_its_own_row(jobs_root):
+    jobs, root = jobs_root
+    text = CAMPAIGN.replace(
+        '[[job]]\nname = "lever_a"',
+        '[[job]]\nname = "base_h200"\nkind = "time_to_walk"\ndir = "ttw_h200"\n'
+        'preset = "fast"\nseed = 0\ncap_s = 330\ncard = "H200"\n\n[[job]]\nname = "lever_a"',
+    )
+    path = root.parent / "two_cards.toml"
+    path.write_text(text)
+    lines = ttw_levers.table(campaign.load(path), root).splitlines()
+    assert [line.split(" | ")[0] for line in lines[2:]] == [
+        "| base",
+        "| base_h200",
+        "| lever_a",
+        "| lever_b",
+    ]
+    assert lines[3].startswith("| base_h200 | (the fast recipe) | — | pending |")
+
+
 def test_write_replaces_the_table_between_its_markers(jobs_root, tmp_path):
     jobs, root = jobs_root
     md = tmp_path / "RESULTS.md"
