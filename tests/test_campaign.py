@@ -86,6 +86,10 @@ def setup(tmp_path, monkeypatch):
     return campaign.load(path), tmp_path
 
 
+#: A time-to-walk job of seed 0 of the fast preset, its name and dir to fill in.
+SEED0 = '[[job]]\nname="{}"\nkind="time_to_walk"\ndir="{}"\npreset="fast"\nseed=0\n'
+
+
 def _call(jobs, here, tmp, i, seconds=1000.0):
     """One GPU call: the carried tree is a copy of `here`; what comes back is absorbed."""
     gpu_root = tmp / f"gpu{i}"
@@ -255,14 +259,13 @@ def test_a_lever_waits_for_the_card_its_baseline_ran_on(tmp_path):
 def test_a_lever_runs_on_either_card_beside_the_baseline_of_that_card(tmp_path, monkeypatch):
     from benchmarks import time_to_walk as ttw
 
-    seed0 = '[[job]]\nname="{}"\nkind="time_to_walk"\ndir="{}"\npreset="fast"\nseed=0\n'
     path = tmp_path / "c.toml"
     path.write_text(
-        seed0.format("base", "ttw")
+        SEED0.format("base", "ttw")
         + "cap_s=10\n"
-        + seed0.format("base_h200", "ttw_h200")
+        + SEED0.format("base_h200", "ttw_h200")
         + 'cap_s=10\ncard="H200"\n'
-        + seed0.format("lever", "levers/x")
+        + SEED0.format("lever", "levers/x")
         + 'cap_s=10\nsets=["train.eval_every=5"]\n'
     )
     jobs = campaign.load(path)
@@ -283,16 +286,11 @@ def test_a_lever_runs_on_either_card_beside_the_baseline_of_that_card(tmp_path, 
     ran_on(h100, "base")
     # An H200 before its baseline ran there: the lever waits, the H200 baseline runs.
     assert campaign.other_card(lever, jobs, root, h200) == f"gpu:{h100} x1"
-    monkeypatch.setattr(campaign, "_gpu_name", lambda: h200)
-    launched = []
-    monkeypatch.setattr(
-        campaign, "run_timed", lambda argv, *a, **k: launched.append(argv) or {"returncode": 1}
-    )
-    monkeypatch.setattr(campaign, "pack", lambda *a: None)
+    _fake_runs(monkeypatch, h200)
     record = campaign.gpu(jobs, root, 1000.0, tmp_path / "out")
     assert [e["job"] for e in record["jobs"]] == ["base_h200"]
     # On an H100 the H200 baseline never runs, the lever does.
-    monkeypatch.setattr(campaign, "_gpu_name", lambda: h100)
+    _fake_runs(monkeypatch, h100)
     record = campaign.gpu(jobs, root, 1000.0, tmp_path / "out2")
     assert [e["job"] for e in record["jobs"]] == ["lever"]
     # Once the H200 baseline has run, the lever may run on either card.
@@ -306,17 +304,27 @@ def _by(jobs, name):
     return campaign._by_name(jobs)[name]
 
 
+def _fake_runs(monkeypatch, device: str) -> list:
+    """A GPU call on `device` whose jobs only record their commands (the returned list)."""
+    monkeypatch.setattr(campaign, "_gpu_name", lambda: device)
+    launched = []
+    monkeypatch.setattr(
+        campaign, "run_timed", lambda argv, *a, **k: launched.append(argv) or {"returncode": 1}
+    )
+    monkeypatch.setattr(campaign, "pack", lambda *a: None)
+    return launched
+
+
 def test_a_levers_baseline_is_the_seed_with_its_cap(tmp_path):
-    ttw_job = '[[job]]\nname="{}"\nkind="time_to_walk"\ndir="{}"\npreset="fast"\nseed=0\n'
     path = tmp_path / "c.toml"
     path.write_text(
-        ttw_job.format("short", "ttw")
+        SEED0.format("short", "ttw")
         + "cap_s=330\n"
-        + ttw_job.format("long", "ttw480")
+        + SEED0.format("long", "ttw480")
         + "cap_s=480\n"
-        + ttw_job.format("lever", "levers/x")
+        + SEED0.format("lever", "levers/x")
         + 'cap_s=480\nsets=["train.eval_every=5"]\n'
-        + ttw_job.format("odd_cap", "levers/y")
+        + SEED0.format("odd_cap", "levers/y")
         + 'cap_s=400\nsets=["train.eval_every=5"]\n'
     )
     short, long, lever, odd_cap = jobs = campaign.load(path)
@@ -346,12 +354,7 @@ def test_a_seed_that_is_another_jobs_run_is_copied_in_not_run(tmp_path, monkeypa
         jobs, root
     )
     # Never run on the GPU, even while pending.
-    monkeypatch.setattr(campaign, "_gpu_name", lambda: "NVIDIA H100 80GB HBM3")
-    ran = []
-    monkeypatch.setattr(
-        campaign, "run_timed", lambda argv, *a, **k: ran.append(argv) or {"returncode": 1}
-    )
-    monkeypatch.setattr(campaign, "pack", lambda *a: None)
+    ran = _fake_runs(monkeypatch, "NVIDIA H100 80GB HBM3")
     campaign.gpu([h2h, s0], root, 1000.0, tmp_path / "out")
     assert len(ran) == 1 and "hzd_es" in ran[0]
     # The source done (timed, its candidate passed, evaluated): s0 is trained, then copied.
