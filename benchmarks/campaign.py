@@ -910,17 +910,62 @@ def record_attempt(root: Path, outcome: str, lost_s: float, note: str = "") -> d
     return line
 
 
+def _try_time(row: dict) -> str:
+    """The UTC time a try's note starts with (``HH:MM UTC``), else when it was recorded."""
+    head = (row.get("note") or "")[:5]
+    if len(head) == 5 and head[2] == ":" and (head[:2] + head[3:]).isdigit():
+        return head
+    return row["at"][11:16]
+
+
 def attempts_summary(root: Path, day: str | None = None) -> str:
-    """A day's tries in one line: attempts, machines got, seconds lost to failed starts."""
+    """A day's tries in one line: attempts, machines got, seconds lost to failed starts,
+    then in order each call that ran (its note) and each stretch of tries between them
+    that got no machine (their times, count and seconds lost)."""
     day = day or date.today().isoformat()
     rows = [r for r in _jsonl(root / ATTEMPTS_FILE) if r["at"].startswith(day)]
     got = [r for r in rows if r["outcome"] == "ran"]
     lost = sum(float(r["lost_s"]) for r in rows if r["outcome"] != "ran")
-    ran = "; ".join(r["note"] for r in got if r["note"]) or "nothing ran"
+    parts: list[str] = []
+    failed: list[dict] = []
+
+    def close_stretch() -> None:
+        if not failed:
+            return
+        s = sum(float(r["lost_s"]) for r in failed)
+        first, last = _try_time(failed[0]), _try_time(failed[-1])
+        when = f"{first} UTC" if len(failed) == 1 else f"from {first} to {last} UTC"
+        tries = "1 try" if len(failed) == 1 else f"{len(failed)} tries"
+        parts.append(f"{when}, {tries} without a machine ({s:.0f} s lost)")
+        failed.clear()
+
+    for r in rows:
+        if r["outcome"] == "ran":
+            close_stretch()
+            if r["note"]:
+                parts.append(r["note"])
+        else:
+            failed.append(r)
+    close_stretch()
+    if not got:
+        parts.append("nothing ran")
     return (
         f"- {day} GPU campaign: {len(rows)} tries, {len(got)} got a machine, "
-        f"{lost:.0f} device seconds lost to failed starts; {ran}"
+        f"{lost:.0f} device seconds lost to failed starts; " + "; ".join(parts)
     )
+
+
+def write_day_line(line: str, results_md: Path) -> None:
+    """Replace the day's line of `results_md` where it is (it grows with each session of
+    that day), or append it when the day has none yet."""
+    head = line.split(" GPU campaign:")[0] + " GPU campaign:"
+    lines = results_md.read_text().splitlines()
+    at = [i for i, old in enumerate(lines) if old.startswith(head)]
+    if at:
+        lines[at[0]] = line
+    else:
+        lines.append(line)
+    results_md.write_text("\n".join(lines) + "\n")
 
 
 # ------------------------------------------------------------------------------ main
@@ -974,7 +1019,11 @@ def main(argv=None) -> int:
     t.add_argument("--note", default="")
     d = sub.add_parser("day", help="a RESULTS.md line for a day's tries")
     d.add_argument("--date", default=None)
-    d.add_argument("--write", action="store_true", help="append it to benchmarks/RESULTS.md")
+    d.add_argument(
+        "--write",
+        action="store_true",
+        help="put it in benchmarks/RESULTS.md (replacing that day's line)",
+    )
     args = p.parse_args(argv)
     t0 = time.perf_counter()
     try:
@@ -1007,8 +1056,7 @@ def main(argv=None) -> int:
             line = attempts_summary(args.root, args.date)
             print(line)
             if args.write:
-                with (HERE / "RESULTS.md").open("a") as f:
-                    f.write(line + "\n")
+                write_day_line(line, HERE / "RESULTS.md")
     except CampaignError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -397,12 +397,27 @@ def test_blocked_until_its_needs_exist(tmp_path):
 
 
 def test_attempts_ledger_sums_a_day(tmp_path):
-    campaign.record_attempt(tmp_path, "no-machine", 91, "start failed")
-    campaign.record_attempt(tmp_path, "refused", 15)
-    campaign.record_attempt(tmp_path, "ran", 0, "ttw seed 0")
+    campaign.record_attempt(tmp_path, "no-machine", 91, "02:32 UTC start failed")
+    campaign.record_attempt(tmp_path, "refused", 15, "02:45 UTC refused")
+    campaign.record_attempt(tmp_path, "ran", 0, "03:00 UTC ttw seed 0")
+    campaign.record_attempt(tmp_path, "no-machine", 90, "03:20 UTC start failed")
     line = campaign.attempts_summary(tmp_path)
-    assert "3 tries, 1 got a machine, 106 device seconds lost" in line
-    assert "ttw seed 0" in line
+    assert "4 tries, 1 got a machine, 196 device seconds lost" in line
+    # In order: the stretch of failed tries, the call that ran, the last failed try.
+    assert line.endswith(
+        "from 02:32 to 02:45 UTC, 2 tries without a machine (106 s lost); "
+        "03:00 UTC ttw seed 0; 03:20 UTC, 1 try without a machine (90 s lost)"
+    )
+
+
+def test_a_days_line_is_replaced_where_it_stands(tmp_path):
+    md = tmp_path / "RESULTS.md"
+    md.write_text("# R\n- 2026-12-24 GPU campaign: 1 tries\n\n## later\n")
+    campaign.write_day_line("- 2026-12-24 GPU campaign: 2 tries", md)
+    campaign.write_day_line("- 2026-12-25 GPU campaign: 1 tries", md)
+    assert md.read_text() == (
+        "# R\n- 2026-12-24 GPU campaign: 2 tries\n\n## later\n- 2026-12-25 GPU campaign: 1 tries\n"
+    )
 
 
 def test_a_call_can_leave_the_confirmations_to_the_cpu_here():
