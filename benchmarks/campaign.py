@@ -919,13 +919,14 @@ def _try_time(row: dict) -> str:
 
 
 def attempts_summary(root: Path, day: str | None = None) -> str:
-    """A day's tries in one line: attempts, machines got, seconds lost to failed starts,
-    then in order each call that ran (its note) and each stretch of tries between them
-    that got no machine (their times, count and seconds lost)."""
+    """A day's tries in one line: attempts, machines got, seconds lost to failed starts
+    (and to calls cut off), then in order each call that got a machine (its note) and each
+    stretch of tries between them that got none (their times, count and seconds lost)."""
     day = day or date.today().isoformat()
     rows = [r for r in _jsonl(root / ATTEMPTS_FILE) if r["at"].startswith(day)]
-    got = [r for r in rows if r["outcome"] == "ran"]
+    got = [r for r in rows if r["outcome"] in ("ran", "cut-off")]
     lost = sum(float(r["lost_s"]) for r in rows if r["outcome"] != "ran")
+    cut = sum(float(r["lost_s"]) for r in rows if r["outcome"] == "cut-off")
     parts: list[str] = []
     failed: list[dict] = []
 
@@ -940,7 +941,7 @@ def attempts_summary(root: Path, day: str | None = None) -> str:
         failed.clear()
 
     for r in rows:
-        if r["outcome"] == "ran":
+        if r["outcome"] in ("ran", "cut-off"):
             close_stretch()
             if r["note"]:
                 parts.append(r["note"])
@@ -949,9 +950,10 @@ def attempts_summary(root: Path, day: str | None = None) -> str:
     close_stretch()
     if not got:
         parts.append("nothing ran")
+    cut_off = f" ({cut:.0f} of them to calls cut off)" if cut else ""
     return (
         f"- {day} GPU campaign: {len(rows)} tries, {len(got)} got a machine, "
-        f"{lost:.0f} device seconds lost to failed starts; " + "; ".join(parts)
+        f"{lost:.0f} device seconds lost to failed starts{cut_off}; " + "; ".join(parts)
     )
 
 

@@ -400,13 +400,15 @@ def test_attempts_ledger_sums_a_day(tmp_path):
     campaign.record_attempt(tmp_path, "no-machine", 91, "02:32 UTC start failed")
     campaign.record_attempt(tmp_path, "refused", 15, "02:45 UTC refused")
     campaign.record_attempt(tmp_path, "ran", 0, "03:00 UTC ttw seed 0")
+    campaign.record_attempt(tmp_path, "cut-off", 40, "03:10 UTC taken back")
     campaign.record_attempt(tmp_path, "no-machine", 90, "03:20 UTC start failed")
     line = campaign.attempts_summary(tmp_path)
-    assert "4 tries, 1 got a machine, 196 device seconds lost" in line
-    # In order: the stretch of failed tries, the call that ran, the last failed try.
+    assert "5 tries, 2 got a machine, 236 device seconds lost to failed starts (40 of" in line
+    # In order: the stretch of failed tries, the calls that got a machine, the last try.
     assert line.endswith(
         "from 02:32 to 02:45 UTC, 2 tries without a machine (106 s lost); "
-        "03:00 UTC ttw seed 0; 03:20 UTC, 1 try without a machine (90 s lost)"
+        "03:00 UTC ttw seed 0; 03:10 UTC taken back; "
+        "03:20 UTC, 1 try without a machine (90 s lost)"
     )
 
 
