@@ -46,21 +46,21 @@ TIMING_FILE = "time_to_walk_timing.json"
 _GEN_LINE = re.compile(r"gen\s+(\d+)/(\d+)")
 
 #: The acceptance (both simulators): no fall on the 21-command grid, every command
-#: within 0.1 m/s, pushes of at least 40 N forward and 45 N backward survived.
+#: within 0.1 m/s, pushes of at least 40 N forward and 45 N backward survived. For the
+#: plots' bar line and the reports; a verdict is the evaluator's own (`passes`).
 ACCEPTANCE = {"tracking_mps": 0.1, "push_forward_N": 40.0, "push_backward_N": 45.0}
 
 
 def passes(engine_result: dict) -> bool:
-    """The acceptance of one engine's `evaluation.json` entry (one that `--fail-fast`
-    stopped after its tracking test has failed it)."""
+    """Whether one engine's `evaluation.json` entry passes: the evaluator's own verdict
+    (its ``acceptance`` items, the yaw rate's too where one was commanded), read rather than
+    recomputed so the two never disagree; an entry that `--fail-fast` stopped after its
+    tracking test has failed."""
     if "stopped" in engine_result:
         return False
-    return (
-        engine_result["falls"] == 0
-        and engine_result["tracking_abs_error_max_mps"] <= ACCEPTANCE["tracking_mps"]
-        and engine_result["push_forward_max_N"] >= ACCEPTANCE["push_forward_N"]
-        and engine_result["push_backward_max_N"] >= ACCEPTANCE["push_backward_N"]
-    )
+    if "acceptance" not in engine_result:
+        raise ValueError("an evaluation entry without 'acceptance': rerun hzd_mjx.evaluate")
+    return all(bool(v) for v in engine_result["acceptance"].values())
 
 
 def _seed_dir(out: Path, seed: int) -> Path:

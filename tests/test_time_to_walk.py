@@ -10,21 +10,19 @@ from benchmarks import time_to_walk as ttw
 pytestmark = pytest.mark.timeout(60)
 
 
-def _engine(falls=0, err=0.05, fwd=100.0, back=100.0):
-    return {
-        "falls": falls,
-        "tracking_abs_error_max_mps": err,
-        "push_forward_max_N": fwd,
-        "push_backward_max_N": back,
-    }
+def _engine(**failed):
+    items = ("no_falls", "tracking_error_le_0p1_mps", "push_forward_ge_40N")
+    items += ("push_backward_ge_45N", "yaw_rate_error_le_0p05_radps")
+    return {"falls": 0, "acceptance": {k: not failed.get(k, False) for k in items}}
 
 
-def test_passes_checks_every_acceptance_item():
+def test_passes_is_the_evaluators_verdict_on_every_item():
     assert ttw.passes(_engine())
-    assert not ttw.passes(_engine(falls=1))
-    assert not ttw.passes(_engine(err=0.11))
-    assert not ttw.passes(_engine(fwd=35.0))
-    assert not ttw.passes(_engine(back=40.0))
+    for item in _engine()["acceptance"]:
+        assert not ttw.passes(_engine(**{item: True})), item
+    assert not ttw.passes({**_engine(), "stopped": "the speed-tracking test missed"})
+    with pytest.raises(ValueError, match="without 'acceptance'"):
+        ttw.passes({"falls": 0})
 
 
 def _fake_seed(root, seed, errors, meets, judged):
@@ -84,8 +82,11 @@ def test_a_fail_fast_confirmation_gives_the_same_verdict(tmp_path, monkeypatch):
     c.poll()
     (cmd,) = launched
     assert "--fail-fast" in cmd and cmd[cmd.index("--generation") + 1] == "1"
-    stopped = {**_engine(err=0.126), "stopped": "the speed-tracking test missed the acceptance"}
-    del stopped["push_forward_max_N"], stopped["push_backward_max_N"]
+    stopped = {
+        "falls": 0,
+        "tracking_abs_error_max_mps": 0.126,
+        "stopped": "the speed-tracking test missed the acceptance",
+    }
     assert not ttw.passes(stopped)
     (run / "gen1").mkdir()
     (run / "gen1" / "evaluation.json").write_text(json.dumps({"mjx": stopped}))
