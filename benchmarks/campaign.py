@@ -525,15 +525,9 @@ def gpu(jobs: list[Job], root: Path, seconds: float, out: Path, t0: float | None
         if job.estimate_s > left():
             print(f"campaign: {job.name} needs {job.estimate_s:.0f} s, {left():.0f} s left")
             continue
-        if not job.fits_card(record["device"]):
-            print(f"campaign: {job.name} runs on an {job.card} only; this is a {record['device']}")
-            continue
-        other = other_card(job, jobs, root, record["device"])
-        if other:
-            print(
-                f"campaign: {job.name} waits for a {other} (what it is compared with ran "
-                f"there; this is a {record['device']})"
-            )
+        why = not_on_card(job, jobs, root, record["device"])
+        if why:
+            print(f"campaign: {job.name} {why}")
             continue
         budget = left()
         argv = train_argv(job, root, budget)
@@ -557,6 +551,42 @@ def gpu(jobs: list[Job], root: Path, seconds: float, out: Path, t0: float | None
         print(f"campaign: {job.name} -> {entry['state_after']} (rc {result['returncode']})")
     (out / "campaign_call.json").write_text(json.dumps(record, indent=2))
     return record
+
+
+def not_on_card(job: Job, jobs: list[Job], root: Path, device: str) -> str | None:
+    """Why `job` may not run on `device` (its ``card``, or the card of what it is
+    compared with), else None."""
+    if not job.fits_card(device):
+        return f"runs on an {job.card} only; this is a {device}"
+    other = other_card(job, jobs, root, device)
+    if other:
+        return f"waits for a {other} (what it is compared with ran there; this is a {device})"
+    return None
+
+
+#: The cards the lending tool has lent (names as nvidia-smi gives them), for `next_line`.
+LENT_CARDS = ("NVIDIA H100 80GB HBM3", "NVIDIA H200")
+
+
+def next_line(jobs: list[Job], root: Path, cards=LENT_CARDS) -> str:
+    """The job a full call would start first on each lent card, so a session can pick
+    the kind to ask for (and, when that is an ES job, the first other one: what a call
+    whose `MIN_CALL_S` keeps the ES jobs out starts)."""
+    parts = []
+    for card in cards:
+        runnable = [
+            j
+            for j in jobs
+            if "same_run_as" not in j.spec
+            and state(j, root, jobs) in ("pending", "partial")
+            and not_on_card(j, jobs, root, card) is None
+        ]
+        part = f"{runnable[0].name if runnable else 'nothing'} on an {card}"
+        other = [j for j in runnable if j.kind != "es_train"]
+        if runnable and runnable[0].kind == "es_train" and other:
+            part += f" ({other[0].name} with MIN_CALL_S=600)"
+        parts.append(part)
+    return "a full call would start " + ", ".join(parts)
 
 
 def _last_generation(run: Path) -> int:
@@ -1032,6 +1062,7 @@ def main(argv=None) -> int:
         jobs = load(args.campaign)
         if args.cmd == "status":
             print(status_table(jobs, args.root))
+            print(next_line(jobs, args.root))
             print(carry_line())
         elif args.cmd == "gpu":
             for field in ("confirm_wait_s", "cap_s", "min_call_s"):

@@ -165,6 +165,13 @@ def test_a_resumable_job_split_over_calls_and_absorbed_after_each(setup):
         campaign.absorb(jobs, here, tmp / "out1")
 
 
+def test_status_names_what_a_call_would_start_on_each_card(setup):
+    jobs, tmp = setup
+    line = campaign.next_line(jobs, tmp / "here", ("GPU A",))
+    # An ES job first; a call that keeps ES jobs out starts the time-to-walk seed.
+    assert line == "a full call would start es on an GPU A (ttw with MIN_CALL_S=600)"
+
+
 def test_a_job_cut_short_is_kept_aside_and_stays_pending(setup):
     jobs, tmp = setup
     here = tmp / "here"
@@ -293,6 +300,9 @@ def test_a_lever_runs_on_either_card_beside_the_baseline_of_that_card(tmp_path, 
     _fake_runs(monkeypatch, h100)
     record = campaign.gpu(jobs, root, 1000.0, tmp_path / "out2")
     assert [e["job"] for e in record["jobs"]] == ["lever"]
+    assert campaign.next_line(jobs, root, (h100, h200)) == (
+        f"a full call would start lever on an {h100}, base_h200 on an {h200}"
+    )
     # Once the H200 baseline has run, the lever may run on either card.
     ran_on(h200, "base_h200")
     assert campaign.other_card(lever, jobs, root, h200) is None
