@@ -465,3 +465,22 @@ def test_gpu_session_refuses_seconds_past_the_call_limit(seconds):
     )
     assert r.returncode == 2
     assert "at most 595" in r.stderr and seconds in r.stderr
+
+
+@pytest.mark.timeout(300)
+def test_every_shipped_training_job_resolves_to_a_valid_config(capsys):
+    """A GPU call that starts a job whose ``--set`` names no key, or a value the run
+    refuses, loses the whole call: each shipped time-to-walk and ES job's preset and sets
+    pass `hzd_mjx.train --print-config` here first."""
+    from hzd_mjx import train as cli
+
+    jobs = [j for j in campaign.load() if j.kind in ("time_to_walk", "es_train")]
+    assert any(campaign.is_lever(j) for j in jobs)
+    for job in jobs:
+        argv = ["--preset", job["preset"], *(a for kv in job["sets"] for a in ("--set", kv))]
+        assert cli.main([*argv, "--print-config"]) == 0, job.name
+        config = json.loads(capsys.readouterr().out)
+        for kv in job["sets"]:
+            key, _, value = kv.partition("=")
+            section, _, name = key.partition(".")
+            assert name.split(".")[0] in config[section], (job.name, key)
