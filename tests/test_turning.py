@@ -463,6 +463,11 @@ def test_evaluation_of_a_turning_run(tmp_path):
     assert res["tracking_yaw_rate_error_max_radps"] == max(
         r["abs_error_yaw_rate_radps"] for r in rows
     )
+    # The drift alone: |mean - command| <= mean |each - command|, row by row.
+    assert res["tracking_mean_yaw_rate_error_max_radps"] == max(
+        r["mean_yaw_rate_error_radps"] for r in rows
+    )
+    assert all(r["mean_yaw_rate_error_radps"] <= r["abs_error_yaw_rate_radps"] + 1e-6 for r in rows)
     assert "yaw_rate_error_le_0p05_radps" in evaluation.acceptance(res)
     assert (tmp_path / "path_mujoco_full.png").stat().st_size > 1000
     steps = dataclasses.replace(

@@ -77,7 +77,10 @@ def _yaw_rate_errors(rec: dict, command: float, dt: float, t_from: float, down: 
 def tracking_summary(rows: list[dict]) -> dict:
     """The tracking result of `tracking_errors` rows: the rows, falls and the worst errors
     (`tracking_abs_error_max_mps` is the acceptance measure; with yaw-rate commands
-    `tracking_yaw_rate_error_max_radps` too)."""
+    `tracking_yaw_rate_error_max_radps` too, and beside it the drift only,
+    `tracking_mean_yaw_rate_error_max_radps`: a gait whose pelvis yaws one way on a left
+    step and back on a right one has a step-averaged yaw rate that alternates about the
+    command, which the first counts and the second averages out)."""
     out = {
         "tracking": rows,
         "falls": int(sum(r["fell"] for r in rows)),
@@ -89,6 +92,8 @@ def tracking_summary(rows: list[dict]) -> dict:
     yaw = [r["abs_error_yaw_rate_radps"] for r in rows if "abs_error_yaw_rate_radps" in r]
     if yaw:
         out["tracking_yaw_rate_error_max_radps"] = float(max(yaw))
+        drift = [r["mean_yaw_rate_error_radps"] for r in rows if "mean_yaw_rate_error_radps" in r]
+        out["tracking_mean_yaw_rate_error_max_radps"] = float(max(drift))
     return out
 
 

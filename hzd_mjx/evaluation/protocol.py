@@ -232,7 +232,8 @@ def evaluate_engine(
         f"worst error {result['tracking_abs_error_max_mps']:.3f} m/s (of the mean velocity "
         f"{result['tracking_mean_velocity_error_max_mps']:.3f}) "
         + (
-            f"yaw rate {result['tracking_yaw_rate_error_max_radps']:.3f} rad/s "
+            f"yaw rate {result['tracking_yaw_rate_error_max_radps']:.3f} rad/s (of the mean "
+            f"{result['tracking_mean_yaw_rate_error_max_radps']:.3f}) "
             if "tracking_yaw_rate_error_max_radps" in result
             else ""
         )
