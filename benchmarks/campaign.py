@@ -572,15 +572,14 @@ def next_line(jobs: list[Job], root: Path, cards=LENT_CARDS) -> str:
     """The job a full call would start first on each lent card, so a session can pick
     the kind to ask for (and, when that is an ES job, the first other one: what a call
     whose `MIN_CALL_S` keeps the ES jobs out starts)."""
+    waiting = [
+        j
+        for j in jobs
+        if "same_run_as" not in j.spec and state(j, root, jobs) in ("pending", "partial")
+    ]
     parts = []
     for card in cards:
-        runnable = [
-            j
-            for j in jobs
-            if "same_run_as" not in j.spec
-            and state(j, root, jobs) in ("pending", "partial")
-            and not_on_card(j, jobs, root, card) is None
-        ]
+        runnable = [j for j in waiting if not_on_card(j, jobs, root, card) is None]
         part = f"{runnable[0].name if runnable else 'nothing'} on an {card}"
         other = [j for j in runnable if j.kind != "es_train"]
         if runnable and runnable[0].kind == "es_train" and other:
