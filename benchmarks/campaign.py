@@ -619,15 +619,11 @@ def is_lever(job: Job) -> bool:
     return job.kind == "time_to_walk" and job.dir.startswith("levers/")
 
 
-def lever_baseline(lever: Job, jobs: list[Job]) -> Job | None:
-    """The recipe's own seed that `lever` changes (same preset and seed, no sets or env):
-    the one with the lever's cap when there is one, so both had the same time to walk."""
-    return (lever_baselines(lever, jobs) or [None])[0]
-
-
 def lever_baselines(lever: Job, jobs: list[Job]) -> list[Job]:
-    """Every seed `lever_baseline` could be, in campaign order: the same program on other
-    kinds of card (a ``card`` job) beside the first."""
+    """The recipe's own seeds that `lever` changes (same preset and seed, no sets or env),
+    in campaign order: those with the lever's cap, so both had the same time to walk (the
+    same program on each kind of card, a ``card`` job beside the first), else the first
+    plain seed."""
     plain = [
         j
         for j in jobs

@@ -279,7 +279,6 @@ def test_a_lever_runs_on_either_card_beside_the_baseline_of_that_card(tmp_path, 
     base, base_h200, lever = jobs
     h100, h200 = "NVIDIA H100 80GB HBM3", "NVIDIA H200"
     assert campaign.lever_baselines(lever, jobs) == [base, base_h200]
-    assert campaign.lever_baseline(lever, jobs) is base
     assert base_h200.fits_card(h200) and not base_h200.fits_card(h100) and base.fits_card(h100)
     root = tmp_path / "root"
     assert "| base_h200 | time_to_walk | pending | 120 | on an H200 only |" in (
@@ -338,9 +337,9 @@ def test_a_levers_baseline_is_the_seed_with_its_cap(tmp_path):
         + 'cap_s=400\nsets=["train.eval_every=5"]\n'
     )
     short, long, lever, odd_cap = jobs = campaign.load(path)
-    assert campaign.lever_baseline(lever, jobs) is long
+    assert campaign.lever_baselines(lever, jobs) == [long]
     # No seed with its cap: the first plain seed of its preset and seed number.
-    assert campaign.lever_baseline(odd_cap, jobs) is short
+    assert campaign.lever_baselines(odd_cap, jobs) == [short]
 
 
 def test_a_seed_that_is_another_jobs_run_is_copied_in_not_run(tmp_path, monkeypatch):
