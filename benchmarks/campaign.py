@@ -504,6 +504,12 @@ def pack(job: Job, root: Path, out: Path) -> Path:
     return archive
 
 
+def _to_run(job: Job, job_state: str) -> bool:
+    """Whether a GPU call has anything to run for `job` in `job_state` (a ``same_run_as``
+    seed is another job's run: nothing of its own)."""
+    return "same_run_as" not in job.spec and job_state in ("pending", "partial")
+
+
 def gpu(jobs: list[Job], root: Path, seconds: float, out: Path, t0: float | None = None) -> dict:
     """Runs the next runnable jobs that fit `seconds` (counted from `t0`, default now), each
     packed into `out` as soon as it ends; returns the call's record (also
@@ -517,10 +523,8 @@ def gpu(jobs: list[Job], root: Path, seconds: float, out: Path, t0: float | None
         return seconds - (time.perf_counter() - t0) - MARGIN_S
 
     for job in jobs:
-        if "same_run_as" in job.spec:
-            continue  # another job's run: nothing of its own to run
         s = state(job, root, jobs)
-        if s not in ("pending", "partial"):
+        if not _to_run(job, s):
             continue
         if job.estimate_s > left():
             print(f"campaign: {job.name} needs {job.estimate_s:.0f} s, {left():.0f} s left")
@@ -572,11 +576,7 @@ def next_line(jobs: list[Job], root: Path, cards=LENT_CARDS) -> str:
     """The job a full call would start first on each lent card, so a session can pick
     the kind to ask for (and, when that is an ES job, the first other one: what a call
     whose `MIN_CALL_S` keeps the ES jobs out starts)."""
-    waiting = [
-        j
-        for j in jobs
-        if "same_run_as" not in j.spec and state(j, root, jobs) in ("pending", "partial")
-    ]
+    waiting = [j for j in jobs if _to_run(j, state(j, root, jobs))]
     parts = []
     for card in cards:
         runnable = [j for j in waiting if not_on_card(j, jobs, root, card) is None]
@@ -919,6 +919,8 @@ def ship_es(job: Job, root: Path, experiments: Path = ROOT / "experiments") -> P
 
 # -------------------------------------------------------------------------- attempts
 ATTEMPTS_FILE = "attempts.jsonl"
+#: The outcomes of a try that got a machine (a call cut off had one too, until taken back).
+GOT_A_MACHINE = ("ran", "cut-off")
 
 
 def record_attempt(root: Path, outcome: str, lost_s: float, note: str = "") -> dict:
@@ -949,7 +951,7 @@ def attempts_summary(root: Path, day: str | None = None) -> str:
     stretch of tries between them that got none (their times, count and seconds lost)."""
     day = day or date.today().isoformat()
     rows = [r for r in _jsonl(root / ATTEMPTS_FILE) if r["at"].startswith(day)]
-    got = [r for r in rows if r["outcome"] in ("ran", "cut-off")]
+    got = [r for r in rows if r["outcome"] in GOT_A_MACHINE]
     lost = sum(float(r["lost_s"]) for r in rows if r["outcome"] != "ran")
     cut = sum(float(r["lost_s"]) for r in rows if r["outcome"] == "cut-off")
     parts: list[str] = []
@@ -966,7 +968,7 @@ def attempts_summary(root: Path, day: str | None = None) -> str:
         failed.clear()
 
     for r in rows:
-        if r["outcome"] in ("ran", "cut-off"):
+        if r["outcome"] in GOT_A_MACHINE:
             close_stretch()
             if r["note"]:
                 parts.append(r["note"])
