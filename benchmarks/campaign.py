@@ -385,9 +385,19 @@ def _py(*args: str) -> list[str]:
     return [sys.executable, "-m", *args]
 
 
+def arg_path(path: Path) -> str:
+    """`path` as a command argument: relative to the repository root (the commands' working
+    directory) where it lies under it, so the records the commands write name no machine's
+    paths; else as given."""
+    try:
+        return str(Path(path).relative_to(ROOT))
+    except ValueError:
+        return str(path)
+
+
 def train_argv(job: Job, root: Path, budget_s: float) -> list[str]:
     """The job's GPU command for a call with `budget_s` left for it."""
-    d = str(job.path(root))
+    d = arg_path(job.path(root))
     if job.kind == "time_to_walk":
         argv = _py("benchmarks.time_to_walk", "train", d, "--preset", job["preset"])
         argv += ["--seeds", str(job["seed"]), "--cap-s", str(job["cap_s"])]
@@ -409,11 +419,11 @@ def train_argv(job: Job, root: Path, budget_s: float) -> list[str]:
         # The training loop's own clock: start-up and compilation come on top of it.
         train_s = max(min(left, budget_s - ES_OVERHEAD_S), 1.0)
         if (run / "checkpoints").is_dir():
-            argv = _py("hzd_mjx.train", "--resume", str(run))
+            argv = _py("hzd_mjx.train", "--resume", arg_path(run))
         else:
-            argv = _py("hzd_mjx.train", "--preset", job["preset"], "--run-dir", str(run))
+            argv = _py("hzd_mjx.train", "--preset", job["preset"], "--run-dir", arg_path(run))
             if job["init_params"]:
-                argv += ["--init-params", str(ROOT / job["init_params"])]
+                argv += ["--init-params", arg_path(ROOT / job["init_params"])]
             argv += [a for kv in job["sets"] for a in ("--set", kv)]
         return argv + ["--set", f"train.max_wall_time_s={train_s:.0f}"]
     return [a.replace("{dir}", d) for a in job["command"]]
@@ -842,7 +852,7 @@ def _place(job: Job, root: Path, tmp: Path) -> None:
 def confirm_argv(job: Job, root: Path, cpu_jobs: int = 1, quick: bool = False) -> list[list[str]]:
     """The CPU commands that confirm a trained job in both simulators (none for a kind
     without a confirmation)."""
-    d = str(job.path(root))
+    d = arg_path(job.path(root))
     q = ["--quick"] if quick else []
     if job.kind == "time_to_walk":
         # --fail-fast: the same verdict; a candidate whose tracking fails takes minutes
@@ -856,7 +866,7 @@ def confirm_argv(job: Job, root: Path, cpu_jobs: int = 1, quick: bool = False) -
             _py("benchmarks.rl_baselines", "final", d, *m, *q),
         ]
     if job.kind == "es_train":
-        return [_py("hzd_mjx.evaluate", str(run_dir(job, root)), *job["evaluate"], *q)]
+        return [_py("hzd_mjx.evaluate", arg_path(run_dir(job, root)), *job["evaluate"], *q)]
     return []
 
 

@@ -660,3 +660,19 @@ def test_slim_runs_only_after_the_commit_that_records_the_plots(tmp_path, monkey
     calls.clear()
     assert campaign.main([*argv, "slim"]) == 0
     assert calls == ["commit", "slim", "commit"]
+
+
+def test_commands_name_the_campaign_folders_relative_to_the_repository():
+    """The commands run at the repository root; the records they write (a run's config,
+    an evaluation's training stages) then name no machine's absolute paths."""
+    root = campaign.ROOT / "benchmarks" / "campaign"
+    jobs = {j.name: j for j in campaign.load()}
+    ttw = campaign.train_argv(jobs["lever_pop1024"], root, 530.0)
+    assert "benchmarks/campaign/levers/pop1024" in ttw
+    finetune = campaign.train_argv(jobs["robust_finetune"], root, 530.0)
+    init = finetune[finetune.index("--init-params") + 1]
+    assert not Path(init).is_absolute() and (campaign.ROOT / init).is_file()
+    for job in (jobs["lever_pop1024"], jobs["turning"]):
+        for cmd in campaign.confirm_argv(job, root):
+            assert not any(str(campaign.ROOT) in a for a in cmd[1:]), cmd
+    assert campaign.arg_path(Path("/elsewhere/run")) == "/elsewhere/run"
