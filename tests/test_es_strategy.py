@@ -190,3 +190,45 @@ def test_ask_and_tell_over_an_axis_match_the_whole_population():
     assert not np.allclose(whole.mean, state.mean)
     with pytest.raises(ValueError, match="8 antithetic pairs do not split over 3"):
         jax.vmap(lambda _: es.ask(key, state, "pop"), axis_name="pop", axis_size=3)(jnp.arange(3))
+
+
+def test_step_size_decays_linearly_after_its_start_and_stays():
+    """SGD steps of one gradient: the step size is 0.1 for updates 1 and 2, falls to 0.02
+    at update 6 and stays; without `learning_rate_final` the optimizer state is the
+    constant one (no schedule count), so older checkpoints keep their layout."""
+    cfg = ESConfig(
+        population_size=4,
+        learning_rate=0.1,
+        optimizer="sgd",
+        learning_rate_final=0.02,
+        learning_rate_decay_from=2,
+        learning_rate_decay_generations=4,
+    )
+    es = OpenES(cfg)
+    state = es.init(jax.random.PRNGKey(0), jnp.zeros(3, jnp.float32))
+    grad = jnp.ones(3, jnp.float32)
+    finite = jnp.ones(4, bool)
+    steps = []
+    for _ in range(8):
+        new, _ = es.apply_gradient(state, grad, jnp.zeros(4), finite)
+        steps.append(float(state.mean[0] - new.mean[0]))
+        state = new
+    np.testing.assert_allclose(steps, [0.1, 0.1, 0.08, 0.06, 0.04, 0.02, 0.02, 0.02], atol=1e-6)
+    constant = OpenES(ESConfig(population_size=4, learning_rate=0.1, optimizer="sgd"))
+    tree = jax.tree.structure(constant.init(jax.random.PRNGKey(0), jnp.zeros(3)).opt_state)
+    assert tree == jax.tree.structure(constant.optimizer.init(jnp.zeros(3)))
+    assert jax.tree.structure(state.opt_state) != tree  # the decay counts its updates
+
+
+@pytest.mark.parametrize(
+    "fields, match",
+    [
+        ({"learning_rate_final": 0.2}, "learning_rate_final"),
+        ({"learning_rate_final": 0.0}, "learning_rate_final"),
+        ({"learning_rate_final": 0.005, "learning_rate_decay_generations": 0}, "generations"),
+        ({"learning_rate_final": 0.005, "learning_rate_decay_from": -1}, "decay_from"),
+    ],
+)
+def test_bad_step_size_decay_raises(fields, match):
+    with pytest.raises(ValueError, match=match):
+        ESConfig(learning_rate=0.01, **fields)

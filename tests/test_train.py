@@ -162,6 +162,42 @@ def test_resume_two_plus_two_equals_four(tmp_path, straight):
         runner.export_generation_params(straight_dir, 1)
 
 
+@pytest.mark.timeout(600)
+def test_a_decaying_step_size_resumes_where_it_stopped(tmp_path, straight):
+    """The decay's update count is in the checkpointed optimizer state: 2 + 2 generations
+    give the 4 of one process, and they differ from the constant step's."""
+    decay = {
+        "train.learning_rate_final": 0.002,
+        "train.learning_rate_decay_from": 1,
+        "train.learning_rate_decay_generations": 2,
+    }
+    whole = runner.run(_tiny_config(4, **decay), tmp_path / "whole", quiet=True)
+    assert whole["generations"] == 4
+    runner.run(_tiny_config(2, **decay), tmp_path / "split", quiet=True)
+    argv = ["--resume", str(tmp_path / "split"), "--set", "train.num_generations=4", "--quiet"]
+    assert cli.main(argv) == 0
+    whole_params = np.load(tmp_path / "whole" / "params.npz")["params"]
+    split_params = np.load(tmp_path / "split" / "params.npz")["params"]
+    np.testing.assert_array_equal(whole_params, split_params)
+    constant = np.load(straight[0] / "params.npz")["params"]
+    assert not np.array_equal(whole_params, constant)
+
+
+def test_cli_rejects_a_bad_step_size_decay(capsys):
+    bad = [
+        ("train.learning_rate_final=-0.001", "learning_rate_final"),
+        ("train.learning_rate_final=0.5", "learning_rate_final"),
+        ("train.learning_rate_decay_generations=0", "learning_rate_decay_generations"),
+    ]
+    for kv, name in bad:
+        argv = ["--set", "train.learning_rate_final=0.001", "--set", kv, "--print-config"]
+        assert cli.main(argv) == 2, kv
+        assert name in capsys.readouterr().err, kv
+    argv = ["--set", "train.learning_rate_final=0.001", "--set", "train.strategy=snes"]
+    assert cli.main([*argv, "--print-config"]) == 2
+    assert "open_es" in capsys.readouterr().err
+
+
 def test_run_figures_fit_the_tiny_run(straight, tmp_path, monkeypatch):
     """The training curve and the tracking progress of a 4-generation run show all of
     their data, generations and counts on integer ticks."""

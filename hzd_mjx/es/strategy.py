@@ -68,6 +68,15 @@ class ESConfig:
         otherwise it is standardised to zero mean / unit std over the population.
       adam_b1, adam_b2, adam_eps: Adam hyper-parameters (ignored for SGD).
       momentum: optional SGD momentum (``None``/0 = plain SGD; ignored for Adam).
+      learning_rate_final: ``None`` (default): a constant step size. Else the step of
+        update n (n = 1, 2, ...: generation n's) is `learning_rate` up to n =
+        `learning_rate_decay_from`, falls linearly to this value at n = ``from +
+        learning_rate_decay_generations`` and stays there (optax ``linear_schedule``; the
+        update count lives in the optimizer state, so a resumed run goes on where it
+        stopped). Near the tracking bar a constant step keeps the ES mean wandering about
+        as far as the bar is from where it plateaus.
+      learning_rate_decay_from, learning_rate_decay_generations: where the decay starts
+        (updates, >= 0) and how many it takes (>= 1); unused without `learning_rate_final`.
     """
 
     population_size: int = 64
@@ -80,6 +89,9 @@ class ESConfig:
     adam_b2: float = 0.999
     adam_eps: float = 1e-8
     momentum: float | None = None
+    learning_rate_final: float | None = None
+    learning_rate_decay_from: int = 0
+    learning_rate_decay_generations: int = 1
 
     def __post_init__(self) -> None:
         p = self.population_size
@@ -95,6 +107,35 @@ class ESConfig:
             raise ValueError(f"weight_decay must be >= 0, got {self.weight_decay!r}")
         if self.optimizer not in _OPTIMIZERS:
             raise ValueError(f"optimizer must be one of {_OPTIMIZERS}, got {self.optimizer!r}")
+        final = self.learning_rate_final
+        if final is not None and not 0.0 < final <= self.learning_rate:
+            raise ValueError(
+                f"learning_rate_final must be in (0, learning_rate={self.learning_rate}], "
+                f"got {final!r}"
+            )
+        if final is not None and self.learning_rate_decay_from < 0:
+            raise ValueError(
+                f"learning_rate_decay_from must be >= 0, got {self.learning_rate_decay_from}"
+            )
+        if final is not None and self.learning_rate_decay_generations < 1:
+            raise ValueError(
+                "learning_rate_decay_generations must be >= 1, got "
+                f"{self.learning_rate_decay_generations}"
+            )
+
+    @property
+    def step_size(self) -> float | optax.Schedule:
+        """The optimizer's step size: `learning_rate`, or its linear decay as an optax
+        schedule (the count of updates done before -> the step of the next)."""
+        if self.learning_rate_final is None:
+            return self.learning_rate  # the constant path, unchanged (same optimizer state)
+        linear = optax.linear_schedule(
+            self.learning_rate,
+            self.learning_rate_final,
+            transition_steps=self.learning_rate_decay_generations,
+            transition_begin=self.learning_rate_decay_from,
+        )
+        return lambda count: linear(count + 1)  # optax counts the updates done before, from 0
 
     @property
     def num_pairs(self) -> int:
@@ -279,8 +320,8 @@ class OpenES:
         """The optax transformation applied to the gradient estimate."""
         c = self.config
         if c.optimizer == "adam":
-            return optax.adam(c.learning_rate, b1=c.adam_b1, b2=c.adam_b2, eps=c.adam_eps)
-        return optax.sgd(c.learning_rate, momentum=c.momentum or None)
+            return optax.adam(c.step_size, b1=c.adam_b1, b2=c.adam_b2, eps=c.adam_eps)
+        return optax.sgd(c.step_size, momentum=c.momentum or None)
 
     def init(self, key: Array, initial_params_flat: Array) -> ESState:
         """Initial state.

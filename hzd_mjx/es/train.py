@@ -58,6 +58,12 @@ def default_config() -> ml_collections.ConfigDict:
     cfg.population_size = 16
     cfg.sigma = 0.02
     cfg.learning_rate = 0.01
+    # > 0: generation g's step size is `learning_rate` up to g = `learning_rate_decay_from`,
+    # falls linearly to this at `learning_rate_decay_generations` generations later and
+    # stays (open_es only; ESConfig); 0: constant.
+    cfg.learning_rate_final = 0.0
+    cfg.learning_rate_decay_from = 0
+    cfg.learning_rate_decay_generations = 1
     cfg.weight_decay = 0.005
     cfg.optimizer = "adam"
     cfg.episode_length_ticks = 100
@@ -115,6 +121,17 @@ def validate_config(cfg) -> None:
         )
     if str(cfg.strategy) not in STRATEGIES:
         raise ValueError(f"train.strategy must be one of {STRATEGIES}, got {cfg.strategy!r}")
+    final = float(cfg.learning_rate_final)
+    if final < 0 or final > float(cfg.learning_rate):
+        raise ValueError(
+            f"train.learning_rate_final must be in [0, train.learning_rate="
+            f"{cfg.learning_rate}] (0: a constant step size), got {cfg.learning_rate_final}"
+        )
+    if final > 0 and str(cfg.strategy) != "open_es":
+        raise ValueError(
+            f"train.learning_rate_final: the step-size decay is implemented for "
+            f"train.strategy='open_es', not {cfg.strategy!r}: set it to 0"
+        )
     if str(cfg.strategy) != "open_es":
         evosax_adapter.require_evosax(str(cfg.strategy))
         check_strategy_devices(cfg, int(cfg.num_devices) or jax.device_count())
@@ -141,12 +158,16 @@ class TrainState:
 
 def es_config(cfg: ml_collections.ConfigDict) -> ESConfig:
     """The strategy's settings from the `train` section (ESConfig checks them)."""
+    final = float(cfg.learning_rate_final)
     return ESConfig(
         population_size=int(cfg.population_size),
         sigma=float(cfg.sigma),
         learning_rate=float(cfg.learning_rate),
         weight_decay=float(cfg.weight_decay),
         optimizer=str(cfg.optimizer),
+        learning_rate_final=final if final > 0 else None,
+        learning_rate_decay_from=int(cfg.learning_rate_decay_from),
+        learning_rate_decay_generations=int(cfg.learning_rate_decay_generations),
     )
 
 

@@ -47,6 +47,10 @@ ADDED_KEYS_OLD_BEHAVIOUR = {
     "env.reward.weights.yaw_rate": 0.0,
     "env.reward.yaw_rate_sigma_radps": 0.15,
     "train.tracking_tolerance_radps": 0.05,
+    # A constant ES step size; the decay's other two keys act only with it.
+    "train.learning_rate_final": 0.0,
+    "train.learning_rate_decay_from": 0,
+    "train.learning_rate_decay_generations": 1,
     **{
         f"env.observation.{k}": v for k, v in flatten(perception.default_config().to_dict()).items()
     },
