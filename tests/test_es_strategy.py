@@ -3,6 +3,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optax
 import pytest
 
 from hzd_mjx.es import ESConfig, ESState, OpenES, Strategy, noise_for_pairs
@@ -216,7 +217,7 @@ def test_step_size_decays_linearly_after_its_start_and_stays():
     np.testing.assert_allclose(steps, [0.1, 0.1, 0.08, 0.06, 0.04, 0.02, 0.02, 0.02], atol=1e-6)
     constant = OpenES(ESConfig(population_size=4, learning_rate=0.1, optimizer="sgd"))
     tree = jax.tree.structure(constant.init(jax.random.PRNGKey(0), jnp.zeros(3)).opt_state)
-    assert tree == jax.tree.structure(constant.optimizer.init(jnp.zeros(3)))
+    assert tree == jax.tree.structure(optax.sgd(0.1).init(jnp.zeros(3)))  # a plain float step
     assert jax.tree.structure(state.opt_state) != tree  # the decay counts its updates
 
 
