@@ -636,6 +636,8 @@ def test_every_shipped_training_job_resolves_to_a_valid_config(capsys):
     assert any(campaign.is_lever(j) for j in jobs)
     for job in jobs:
         argv = ["--preset", job["preset"], *(a for kv in job["sets"] for a in ("--set", kv))]
+        if job.spec.get("init_params"):  # as the call gives it (a fine-tuning preset needs it)
+            argv += ["--init-params", str(campaign.ROOT / job["init_params"])]
         assert cli.main([*argv, "--print-config"]) == 0, job.name
         config = json.loads(capsys.readouterr().out)
         for kv in job["sets"]:
