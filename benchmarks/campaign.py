@@ -786,6 +786,18 @@ def repo_relative(text: str, roots: tuple[Path, ...] = (ROOT,)) -> str:
     return text
 
 
+def scrub_markers(unpacked: Path, root: Path) -> int:
+    """Rewrites orbax's ``commit_success.txt`` markers under `unpacked` (an archive's
+    contents, paths relative to the campaign `root`) to name their checkpoint as it will
+    lie in the repository: orbax writes the GPU machine's absolute path into them and reads
+    only whether they exist. Returns how many it rewrote."""
+    markers = sorted(unpacked.rglob("commit_success.txt"))
+    for marker in markers:
+        where = arg_path(root / marker.parent.relative_to(unpacked))
+        marker.write_text(f"Checkpoint commit was successful to {where}")
+    return len(markers)
+
+
 def absorb(jobs: list[Job], root: Path, back: Path) -> list[str]:
     """Unpacks what a call brought back (`back`: its files) into the campaign folder.
     Returns the names of the jobs absorbed."""
@@ -801,6 +813,7 @@ def absorb(jobs: list[Job], root: Path, back: Path) -> list[str]:
         with tempfile.TemporaryDirectory() as tmp:
             with tarfile.open(archive) as tar:
                 tar.extractall(tmp, filter="data")
+            scrub_markers(Path(tmp), root)
             _place(job, root, Path(tmp))
         done.append(job.name)
     logs = root / "logs"

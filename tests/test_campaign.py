@@ -115,6 +115,38 @@ def test_an_absorbed_log_names_paths_from_the_repository_root(tmp_path):
     assert campaign.repo_relative("/elsewhere/x /r/y", (Path("/r"),)) == "/elsewhere/x y"
 
 
+def test_absorbed_checkpoint_markers_name_no_machine_path(setup):
+    """orbax writes the GPU machine's absolute path into each commit_success.txt; the
+    absorbed copy names the checkpoint relative to the repository (or, outside it, as it
+    lies here), and orbax still finds the marker (it reads only that it exists)."""
+    import tarfile
+
+    jobs, tmp = setup
+    src = tmp / "packed" / "es" / "run" / "checkpoints" / "3"
+    (src / "state").mkdir(parents=True)
+    (src / "commit_success.txt").write_text("Checkpoint commit was successful to /gpu/x/3")
+    (src / "state" / "commit_success.txt").write_text("... to /gpu/x/3.orbax-tmp/state")
+    back = tmp / "back"
+    back.mkdir()
+    with tarfile.open(back / "es.tgz", "w:gz") as tar:
+        tar.add(tmp / "packed" / "es", arcname="es")
+    here = tmp / "here"
+    assert campaign.absorb(jobs, here, back) == ["es"]
+    marker = here / "es" / "run" / "checkpoints" / "3" / "commit_success.txt"
+    assert marker.read_text() == f"Checkpoint commit was successful to {marker.parent}"
+    assert "/gpu/" not in (marker.parent / "state" / "commit_success.txt").read_text()
+    inside = campaign.ROOT / "benchmarks" / "campaign"
+    unpacked = tmp / "unpacked" / "levers" / "a" / "seed0" / "checkpoints" / "5"
+    unpacked.mkdir(parents=True)
+    (unpacked / "commit_success.txt").write_text("to /gpu/x")
+    assert campaign.scrub_markers(tmp / "unpacked", inside) == 1
+    assert (
+        (unpacked / "commit_success.txt")
+        .read_text()
+        .endswith(" benchmarks/campaign/levers/a/seed0/checkpoints/5")
+    )
+
+
 def test_load_names_the_bad_job_and_field(tmp_path):
     bad = tmp_path / "c.toml"
     for text, words in [
