@@ -11,7 +11,7 @@ import pytest
 
 from hzd_mjx import _warp_notice
 from hzd_mjx import train as cli
-from hzd_mjx.es.train import Pace, evaluations_left
+from hzd_mjx.es.pace import Pace, evaluations_left
 from hzd_mjx.runs.config import build_config
 from hzd_mjx.runs.presets import DESCRIPTIONS, PRESETS, RECIPES
 from hzd_mjx.runs.records import format_progress

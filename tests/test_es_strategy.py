@@ -7,7 +7,7 @@ import optax
 import pytest
 
 from hzd_mjx.es import ESConfig, ESState, OpenES, Strategy, noise_for_pairs
-from hzd_mjx.es.strategy import centered_ranks, shape_fitness
+from hzd_mjx.es.estimate import centered_ranks, shape_fitness
 
 DIM = 200
 

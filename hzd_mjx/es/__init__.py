@@ -1,7 +1,9 @@
 """Evolution Strategies for any Brax `Env` (nothing here knows Cassie).
 
 - `strategy`: OpenAI-ES ask/tell on a flat vector (antithetic pairs, centred ranks), split
-  over a mesh axis by ``axis_name``;
+  over a mesh axis by ``axis_name``; `estimate`: the pieces of its gradient estimate;
+  `step_size`: its optimizer's step, constant or decaying;
+- `pace`: the host side of a training loop (timing rows, ETA, when to evaluate);
 - `evosax_adapter`: evosax's SNES, PGPE and Sep-CMA-ES as a `Strategy` (optional extra;
   ``train.strategy``);
 - `rollout`: one done-masked policy episode, summarised (sums, last values, windows);

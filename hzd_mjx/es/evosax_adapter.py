@@ -69,7 +69,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from hzd_mjx.es.strategy import Metrics, fitness_stats
+from hzd_mjx.es.estimate import Metrics, fitness_stats
 
 Array = jax.Array
 

@@ -24,8 +24,9 @@ devices, pass that axis as ``axis_name``: device ``d`` then owns the pairs ``[d 
 ``K = H / n``; ``ask`` returns its ``2 K`` members (its ``+`` members, then its ``-`` ones) and
 their noise ``[K, D]``, and ``tell`` takes that noise with the fitness of the *whole* population
 (gathered, ask layout) and ``psum``s the per-device gradient sums, so every device applies the
-same update. The pieces of ``tell`` (:func:`shape_fitness`, :func:`pair_weights`,
-:func:`gradient_from_noise`, :meth:`OpenES.apply_gradient`) stay public.
+same update. The pieces of ``tell`` stay public: :meth:`OpenES.apply_gradient` here, the
+gradient estimate's in `hzd_mjx.es.estimate` (:func:`shape_fitness`, :func:`pair_weights`,
+:func:`gradient_from_noise`; also importable from this module).
 
 Reference: Salimans, Ho, Chen, Sidor, Sutskever (2017), "Evolution Strategies as a Scalable
 Alternative to Reinforcement Learning".
@@ -40,6 +41,29 @@ import jax
 import jax.numpy as jnp
 import optax
 from flax import struct
+
+from hzd_mjx.es.estimate import (
+    centered_ranks,
+    fitness_stats,
+    gradient_from_noise,
+    noise_for_pairs,
+    pair_weights,
+    shape_fitness,
+)
+from hzd_mjx.es.step_size import check_decay, step_size
+
+__all__ = [  # the estimate's pieces stay importable from here
+    "ESConfig",
+    "ESState",
+    "OpenES",
+    "Strategy",
+    "centered_ranks",
+    "fitness_stats",
+    "gradient_from_noise",
+    "noise_for_pairs",
+    "pair_weights",
+    "shape_fitness",
+]
 
 Array = jax.Array
 Metrics = dict[str, Array]
@@ -68,15 +92,8 @@ class ESConfig:
         otherwise it is standardised to zero mean / unit std over the population.
       adam_b1, adam_b2, adam_eps: Adam hyper-parameters (ignored for SGD).
       momentum: optional SGD momentum (``None``/0 = plain SGD; ignored for Adam).
-      learning_rate_final: ``None`` (default): a constant step size. Else the step of
-        update n (n = 1, 2, ...: generation n's) is `learning_rate` up to n =
-        `learning_rate_decay_from`, falls linearly to this value at n = ``from +
-        learning_rate_decay_generations`` and stays there (optax ``linear_schedule``; the
-        update count lives in the optimizer state, so a resumed run goes on where it
-        stopped). Near the tracking bar a constant step keeps the ES mean wandering about
-        as far as the bar is from where it plateaus.
-      learning_rate_decay_from, learning_rate_decay_generations: where the decay starts
-        (updates, >= 0) and how many it takes (>= 1); unused without `learning_rate_final`.
+      learning_rate_final, learning_rate_decay_from, learning_rate_decay_generations: a
+        linear decay of the step size (`hzd_mjx.es.step_size`; None: a constant step).
     """
 
     population_size: int = 64
@@ -107,35 +124,7 @@ class ESConfig:
             raise ValueError(f"weight_decay must be >= 0, got {self.weight_decay!r}")
         if self.optimizer not in _OPTIMIZERS:
             raise ValueError(f"optimizer must be one of {_OPTIMIZERS}, got {self.optimizer!r}")
-        final = self.learning_rate_final
-        if final is not None and not 0.0 < final <= self.learning_rate:
-            raise ValueError(
-                f"learning_rate_final must be in (0, learning_rate={self.learning_rate}], "
-                f"got {final!r}"
-            )
-        if final is not None and self.learning_rate_decay_from < 0:
-            raise ValueError(
-                f"learning_rate_decay_from must be >= 0, got {self.learning_rate_decay_from}"
-            )
-        if final is not None and self.learning_rate_decay_generations < 1:
-            raise ValueError(
-                "learning_rate_decay_generations must be >= 1, got "
-                f"{self.learning_rate_decay_generations}"
-            )
-
-    @property
-    def step_size(self) -> float | optax.Schedule:
-        """The optimizer's step size: `learning_rate`, or its linear decay as an optax
-        schedule (the count of updates done before -> the step of the next)."""
-        if self.learning_rate_final is None:
-            return self.learning_rate  # the constant path, unchanged (same optimizer state)
-        linear = optax.linear_schedule(
-            self.learning_rate,
-            self.learning_rate_final,
-            transition_steps=self.learning_rate_decay_generations,
-            transition_begin=self.learning_rate_decay_from,
-        )
-        return lambda count: linear(count + 1)  # optax counts the updates done before, from 0
+        check_decay(self)
 
     @property
     def num_pairs(self) -> int:
@@ -185,123 +174,6 @@ class Strategy(Protocol):
 
 
 # --------------------------------------------------------------------------------------
-# Pure helpers (public, for sharded implementations)
-# --------------------------------------------------------------------------------------
-
-
-def noise_for_pairs(key: Array, pair_indices: Array, dim: int) -> Array:
-    """Standard-normal noise for the given *global* antithetic pair indices.
-
-    Pair ``j``'s noise is ``jax.random.normal(jax.random.fold_in(key, j), (dim,))``, so it depends
-    only on ``(key, j)``: computing all pairs at once or any subset gives identical rows.
-
-    Args:
-      key: PRNG key of the generation (the ``ask`` key).
-      pair_indices: [K] integer global pair indices in ``[0, P/2)``.
-      dim: parameter dimension D.
-
-    Returns:
-      [K, D] float32 noise.
-    """
-    pair_indices = jnp.asarray(pair_indices, dtype=jnp.uint32)
-
-    def one(j: Array) -> Array:
-        return jax.random.normal(jax.random.fold_in(key, j), (dim,), dtype=jnp.float32)
-
-    return jax.vmap(one)(pair_indices)
-
-
-def centered_ranks(fitness: Array) -> Array:
-    """Maps fitness [P] to centred ranks in [-0.5, 0.5] (lowest -> -0.5, highest -> +0.5).
-
-    Ties are broken by index (stable sort). Requires P >= 2.
-
-    Args:
-      fitness: [P] float.
-
-    Returns:
-      [P] float32.
-    """
-    n = fitness.shape[0]
-    ranks = jnp.argsort(jnp.argsort(fitness, stable=True), stable=True)
-    return ranks.astype(jnp.float32) / jnp.float32(n - 1) - 0.5
-
-
-def shape_fitness(fitness: Array, centered_rank: bool = True) -> tuple[Array, Array]:
-    """Sanitises and shapes raw fitness (to maximise).
-
-    Non-finite entries (NaN, +-inf) are treated as the worst possible outcome: with centred ranks
-    they are replaced by -inf before ranking (so they take the lowest ranks); without, they are
-    replaced by the minimum finite fitness before standardisation. If no entry is finite, all
-    shaped values are 0 (no update signal).
-
-    Args:
-      fitness: [P] float fitness, larger is better.
-      centered_rank: centred ranks (True) or z-score standardisation (False).
-
-    Returns:
-      (shaped [P] float32, finite_mask [P] bool).
-    """
-    fitness = jnp.asarray(fitness, dtype=jnp.float32)
-    finite = jnp.isfinite(fitness)
-    any_finite = jnp.any(finite)
-    if centered_rank:
-        shaped = centered_ranks(jnp.where(finite, fitness, -jnp.inf))
-    else:
-        fmin = jnp.min(jnp.where(finite, fitness, jnp.inf))
-        f = jnp.where(finite, fitness, fmin)
-        shaped = (f - jnp.mean(f)) / (jnp.std(f) + 1e-8)
-    return jnp.where(any_finite, shaped, 0.0), finite
-
-
-def pair_weights(shaped: Array) -> Array:
-    """Per-pair weights ``w_j = shaped[j] - shaped[H + j]`` for the antithetic layout.
-
-    Args:
-      shaped: [P] shaped fitness in the ask layout (positive half first).
-
-    Returns:
-      [P/2] float32.
-    """
-    h = shaped.shape[0] // 2
-    return shaped[:h] - shaped[h:]
-
-
-def gradient_from_noise(noise: Array, weights: Array, sigma: float, population_size: int) -> Array:
-    """Minimisation-gradient estimate contributed by a set of pairs.
-
-    ``g = -(1 / (P * sigma)) * sum_j w_j * noise_j``, which equals
-    ``-(1 / (P * sigma)) * sum_i shaped_i * eps_i`` over all members (``eps`` = ``-noise`` for the
-    negative half). The sum is linear in the pairs, so per-device partial results can be added.
-
-    Args:
-      noise: [K, D] noise of K pairs.
-      weights: [K] pair weights from :func:`pair_weights`.
-      sigma: perturbation std.
-      population_size: the full population size P (not K).
-
-    Returns:
-      [D] float32 gradient of the *negated* objective (ready for an optax minimiser).
-    """
-    scale = -1.0 / (population_size * sigma)
-    return scale * (weights.astype(jnp.float32) @ noise.astype(jnp.float32))
-
-
-def fitness_stats(fitness: Array, finite: Array) -> Metrics:
-    """Scalar fitness_mean, fitness_max, fitness_min over the finite members of fitness [P],
-    and num_nonfinite (int32)."""
-    fitness = jnp.asarray(fitness, dtype=jnp.float32)
-    count = jnp.sum(finite)
-    total = jnp.sum(jnp.where(finite, fitness, 0.0))
-    return {
-        "fitness_mean": jnp.where(count > 0, total / jnp.maximum(count, 1), jnp.nan),
-        "fitness_max": jnp.max(jnp.where(finite, fitness, -jnp.inf)),
-        "fitness_min": jnp.min(jnp.where(finite, fitness, jnp.inf)),
-        "num_nonfinite": (fitness.shape[0] - count).astype(jnp.int32),
-    }
-
-
-# --------------------------------------------------------------------------------------
 # OpenAI-ES
 # --------------------------------------------------------------------------------------
 
@@ -319,9 +191,10 @@ class OpenES:
     def optimizer(self) -> optax.GradientTransformation:
         """The optax transformation applied to the gradient estimate."""
         c = self.config
+        lr = step_size(c)
         if c.optimizer == "adam":
-            return optax.adam(c.step_size, b1=c.adam_b1, b2=c.adam_b2, eps=c.adam_eps)
-        return optax.sgd(c.step_size, momentum=c.momentum or None)
+            return optax.adam(lr, b1=c.adam_b1, b2=c.adam_b2, eps=c.adam_eps)
+        return optax.sgd(lr, momentum=c.momentum or None)
 
     def init(self, key: Array, initial_params_flat: Array) -> ESState:
         """Initial state.

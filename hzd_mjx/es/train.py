@@ -38,6 +38,7 @@ from hzd_mjx.es import evosax_adapter
 from hzd_mjx.es.compile_ahead import compile_first_call, compile_in_background
 from hzd_mjx.es.distributed import is_local, make_mesh, replicate, replicated
 from hzd_mjx.es.generation import EPISODE_KEY_MODES, make_generation_fn
+from hzd_mjx.es.pace import Pace, evaluations_left, should_evaluate, timing_metrics, to_host
 from hzd_mjx.es.strategy import ESConfig, OpenES, Strategy
 
 Metrics = dict[str, jax.Array]
@@ -58,10 +59,7 @@ def default_config() -> ml_collections.ConfigDict:
     cfg.population_size = 16
     cfg.sigma = 0.02
     cfg.learning_rate = 0.01
-    # > 0: generation g's step size is `learning_rate` up to g = `learning_rate_decay_from`,
-    # falls linearly to this at `learning_rate_decay_generations` generations later and
-    # stays (open_es only; ESConfig); 0: constant.
-    cfg.learning_rate_final = 0.0
+    cfg.learning_rate_final = 0.0  # > 0: the step decays to this (es.step_size); 0: constant
     cfg.learning_rate_decay_from = 0
     cfg.learning_rate_decay_generations = 1
     cfg.weight_decay = 0.005
@@ -121,18 +119,12 @@ def validate_config(cfg) -> None:
         )
     if str(cfg.strategy) not in STRATEGIES:
         raise ValueError(f"train.strategy must be one of {STRATEGIES}, got {cfg.strategy!r}")
-    final = float(cfg.learning_rate_final)
-    if final < 0 or final > float(cfg.learning_rate):
-        raise ValueError(
-            f"train.learning_rate_final must be in [0, train.learning_rate="
-            f"{cfg.learning_rate}] (0: a constant step size), got {cfg.learning_rate_final}"
-        )
-    if final > 0 and str(cfg.strategy) != "open_es":
-        raise ValueError(
-            f"train.learning_rate_final: the step-size decay is implemented for "
-            f"train.strategy='open_es', not {cfg.strategy!r}: set it to 0"
-        )
     if str(cfg.strategy) != "open_es":
+        if float(cfg.learning_rate_final) != 0:
+            raise ValueError(
+                "train.learning_rate_final: the step-size decay is implemented for "
+                f"train.strategy='open_es', not {cfg.strategy!r}: set it to 0"
+            )
         evosax_adapter.require_evosax(str(cfg.strategy))
         check_strategy_devices(cfg, int(cfg.num_devices) or jax.device_count())
 
@@ -158,14 +150,13 @@ class TrainState:
 
 def es_config(cfg: ml_collections.ConfigDict) -> ESConfig:
     """The strategy's settings from the `train` section (ESConfig checks them)."""
-    final = float(cfg.learning_rate_final)
     return ESConfig(
         population_size=int(cfg.population_size),
         sigma=float(cfg.sigma),
         learning_rate=float(cfg.learning_rate),
         weight_decay=float(cfg.weight_decay),
         optimizer=str(cfg.optimizer),
-        learning_rate_final=final if final > 0 else None,
+        learning_rate_final=float(cfg.learning_rate_final) or None,  # 0: a constant step
         learning_rate_decay_from=int(cfg.learning_rate_decay_from),
         learning_rate_decay_generations=int(cfg.learning_rate_decay_generations),
     )
@@ -318,68 +309,6 @@ def make_trainer(
         steps_per_generation=steps,
         replicate=lambda tree: replicate(tree, mesh),
     )
-
-
-def to_host(metrics: Metrics) -> dict[str, float]:
-    return {k: float(np.asarray(v)) for k, v in metrics.items()}
-
-
-def timing_metrics(
-    generation: int, seconds: float, walltime_s: float, steps_per_generation: int, total: int
-) -> dict[str, float]:
-    """The ``generation`` and ``training/*`` timing entries of generation `generation`
-    (1-based) that took `seconds`, `walltime_s` into the run (s), of `total`. The ETA is
-    not among them: it comes from the pace after compilation (`Pace`)."""
-    return {
-        "generation": generation,
-        "training/walltime_s": walltime_s,
-        "training/generation_time_s": seconds,
-        "training/sps": steps_per_generation / seconds,
-        "training/env_steps": float(generation * steps_per_generation),
-    }
-
-
-class Pace:
-    """The steady pace of a training loop: mean seconds per generation and per evaluation,
-    leaving out a process's first of each, which compiles (seconds to minutes on CPU) and
-    would make the first ETA many times too long."""
-
-    def __init__(self):
-        self.generation_s: list[float] = []
-        self.evaluation_s: list[float] = []
-        self._first_generation = self._first_evaluation = True
-
-    def add(self, generation_s: float, evaluation_s: float | None = None) -> None:
-        """One generation's time (s) and, if it evaluated, the evaluation's (s)."""
-        if not self._first_generation:
-            self.generation_s.append(generation_s)
-        self._first_generation = False
-        if evaluation_s is not None:
-            if not self._first_evaluation:
-                self.evaluation_s.append(evaluation_s)
-            self._first_evaluation = False
-
-    def eta_s(self, generations_left: int, evaluations_left: int = 0) -> float | None:
-        """Seconds still to go; None while no generation after the first has been timed.
-        Evaluations count once one after the first has been timed."""
-        if generations_left <= 0:
-            return 0.0
-        if not self.generation_s:
-            return None
-        eta = generations_left * float(np.mean(self.generation_s))
-        if self.evaluation_s:
-            eta += evaluations_left * float(np.mean(self.evaluation_s))
-        return eta
-
-
-def evaluations_left(cfg, generation: int, total: int) -> int:
-    """How many of generations `generation` + 1 .. `total` evaluate (`should_evaluate`)."""
-    return sum(should_evaluate(cfg, g, g == total) for g in range(generation + 1, total + 1))
-
-
-def should_evaluate(cfg, generation: int, last: bool) -> bool:
-    """Evaluate after generation `generation` (1-based): every `eval_every`, and the last."""
-    return bool(cfg.eval_every) and (generation % int(cfg.eval_every) == 0 or last)
 
 
 def train(

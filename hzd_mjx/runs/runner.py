@@ -35,6 +35,7 @@ from hzd_mjx.cassie import env as env_lib
 from hzd_mjx.cassie import randomize, tracking
 from hzd_mjx.es import train as es_train
 from hzd_mjx.es.distributed import host_copy
+from hzd_mjx.es.pace import Pace, evaluations_left, should_evaluate, timing_metrics, to_host
 from hzd_mjx.runs import lineage, plots, records
 from hzd_mjx.runs.checkpoint import CheckpointError, CheckpointManager
 from hzd_mjx.runs.config import device_description
@@ -233,16 +234,16 @@ def _generation(p: Prepared, ts, gen: int, t_start: float, walltime_before: floa
     cfg = p.cfg.train
     t0 = time.perf_counter()
     ts, metrics = p.trainer.generation(ts)
-    metrics = es_train.to_host(metrics)
+    metrics = to_host(metrics)
     now = time.perf_counter()
     total = int(cfg.num_generations)
-    metrics |= es_train.timing_metrics(
+    metrics |= timing_metrics(
         gen, now - t0, walltime_before + now - t_start, p.trainer.steps_per_generation, total
     )
     out_of_time = 0 < float(cfg.max_wall_time_s) <= now - t_start
     last = gen == total or out_of_time
-    if p.trainer.evaluate is not None and es_train.should_evaluate(cfg, gen, last):
-        metrics |= es_train.to_host(p.trainer.evaluate(ts.es_state.mean, gen))
+    if p.trainer.evaluate is not None and should_evaluate(cfg, gen, last):
+        metrics |= to_host(p.trainer.evaluate(ts.es_state.mean, gen))
     return ts, metrics, out_of_time
 
 
@@ -260,7 +261,7 @@ def _add_eta(metrics: dict, pace, seconds: float, cfg, gen: int) -> None:
     evaluated = "eval/episode_reward" in metrics
     pace.add(generation_s, seconds - generation_s if evaluated else None)
     total = int(cfg.num_generations)
-    eta = pace.eta_s(total - gen, es_train.evaluations_left(cfg, gen, total))
+    eta = pace.eta_s(total - gen, evaluations_left(cfg, gen, total))
     if eta is not None:
         metrics["training/eta_s"] = eta
 
@@ -274,7 +275,7 @@ def _loop(p: Prepared, writer, progress) -> tuple[Any, list[dict], bool]:
     saved = done[0]
     walltime_before = float(history[-1].get("training/walltime_s", 0.0)) if history else 0.0
     t_start = time.perf_counter()
-    out_of_time, pace, total = False, es_train.Pace(), int(cfg.num_generations)
+    out_of_time, pace, total = False, Pace(), int(cfg.num_generations)
     first = done[0] + 1  # this process's first generation: the one that compiled
     try:
         for gen in range(first, total + 1):
